@@ -35,6 +35,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_swingup.py
 	$(PY) benchmarks/bench_tune.py
 	$(PY) benchmarks/bench_identify.py
+	$(PY) benchmarks/bench_pil.py
 
 # The controller on emulated microcontrollers (QEMU Cortex-M4F, simavr ATmega328P):
 # size, stack, worst-case step and the bit-exact comparison with the host build.

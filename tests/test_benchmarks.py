@@ -23,6 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
     ("bench_robust.py", ["--runs", "8", "--no-dask"],
      ["this process (workers=1)", "robustness_report"]),
     ("bench_swingup.py", ["--runs", "8"], ["whole controller from hanging", "QuanserComponents"]),
+    ("bench_pil.py", ["--closed-loop", "1", "--probe-pairs", "0"], ["qubegen PIL"]),
     ("bench_tune.py", ["--quick"], ["gradient (SLSQP, surrogate)", "paper's weights (31)"]),
     ("bench_identify.py", ["--repeat", "1"], ["IPOPT iterations", "NRMSE held out"]),
     ("bench_pipeline.py", ["--repeat", "1"],

@@ -2,12 +2,26 @@
 
 The Cortex-M4F (QEMU mps2-an386, float and double builds) and the
 ATmega328P (simavr at 16 MHz, float build) run the controller through the
-harness; every output is compared with the host's cffi build of the same
-precision, open loop (the hostile corpus and a recorded 10-s closed-loop
-run) and closed loop (the plant on the host, one sample per exchange,
-10 s); the target's arithmetic is probed against IEEE 754; the cost is
-measured. Each test that needs a cross tool skips with one line naming the
-command that installs it.
+harness; every output (voltage, status, latched fault) is compared with
+the host's cffi build of the same precision, open loop (the hostile corpus,
+a recorded 10-s balance run and the whole controller's swing-up and fault
+sequences) and closed loop (the plant on the host, one sample per exchange,
+10 s from hanging at rest: swing-up, catch, balance); the target's
+arithmetic is probed against IEEE 754 and its sin/cos against the host's;
+the cost is measured per mode. Each test that needs a cross tool skips with
+one line naming the command that installs it. The full reports (10-s
+closed loop, every sequence) take about 6 s per Cortex-M4F build and 17 s
+on the ATmega328P, so the tests run the whole 10 s.
+
+sin and cos are the one place the arithmetic is not IEEE operations (each
+libm rounds them its own way), and only the swing-up law calls them: the
+voltages of swing-up samples may differ from the host's. The bound for a
+float build is the float build's own rounding: the target's voltages and
+trajectory differ from the host float build's by less than the host float
+build differs from the host double build on the same samples and loop.
+For the double build, ``tests/test_pil_swingup.py`` shows the difference
+is the libm's alone: the Python reference with the target's sin and cos
+equals the target to the bit.
 """
 import json
 import math
@@ -20,14 +34,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from qubegen.codegen.build import CController
 from qubegen.codegen.render import render_controller
-from qubegen.pil.corpus import default_loop, hostile_samples
+from qubegen.controller.spec import FAULT_ARM_LIMIT, FAULT_SENSOR, FAULT_STALL, FLAG_SWINGING
+from qubegen.pil.corpus import default_loop, hostile_samples, swingup_sequences
 from qubegen.pil.cost import (SOFT_DOUBLE, call_graph, double_precision_uses, stack_usage,
                               static_stack_bound)
 from qubegen.pil.firmware import build_firmware, compile_object
-from qubegen.pil.report import pil_report, table_text
+from qubegen.pil.report import pil_report
+from qubegen.pil.table import table_text
 from qubegen.pil.run import Session, decode, encode
 from qubegen.pil.targets import PilError, check_build, require_tools, skip_reason
+from qubegen.pil.verify import catch_time, host_steps
+from qubegen.sim.simulate import hanging, simulate
 
 REPO = Path(__file__).resolve().parent.parent
 EXAMPLES = REPO / "examples" / "firmware"
@@ -97,19 +116,84 @@ def test_the_wire_format_is_the_ieee_bits_rounded_as_c_converts():
 
 # ---- open loop, closed loop, arithmetic -----------------------------------
 
+#: Open-loop sequences without a swing-up sample: no sin or cos, so bit-exact.
+NO_SWINGUP = ("hostile", "recorded", "arm-limit")
+#: The fault each fault sequence must latch (on the host and the target alike).
+FAULTS = {"stall": FAULT_STALL, "arm-limit": FAULT_ARM_LIMIT, "encoder-loss": FAULT_SENSOR,
+          "reset": FAULT_STALL}
+
+
+@pytest.fixture(scope="module")
+def float_yardstick(build_dir, loop):
+    """Per sequence, the host float build's largest voltage difference to the host double
+    build on swing-up samples: the float rounding the libm differences are held against."""
+    spec = loop[1]
+    builds = {real: CController(spec, real, build_dir) for real in ("float", "double")}
+    bounds = {}
+    for name, (segments, _) in swingup_sequences(*loop).items():
+        u_f, status, _ = host_steps(builds["float"], segments)
+        u_d = host_steps(builds["double"], segments)[0]
+        swinging = (status & FLAG_SWINGING) != 0
+        bounds[name] = float(np.max(np.abs(u_f.astype(float) - u_d)[swinging], initial=0.0))
+    return bounds
+
+
 @pytest.mark.parametrize("target,real", BUILDS)
-def test_open_loop_hostile_corpus_and_recorded_run_are_bit_exact(reports, target, real):
+def test_open_loop_status_and_faults_equal_the_host_at_every_sample(reports, target, real):
     report = reports(target, real)
-    assert report.open_loop_samples > 10_000  # hostile corpus + 10 s recorded
-    assert report.open_loop_mismatches == 0
-    assert report.max_abs_diff_V == 0.0
+    assert report.open_loop_samples > 35_000  # hostile, 10 s balance, 10 s swing-up, faults
+    for name, run in report.sequences.items():
+        assert run.flag_mismatches == 0, name
+        # a voltage may differ only where the swing-up law called sin and cos
+        assert np.all(run.differing_status & FLAG_SWINGING), name
+    for name in NO_SWINGUP:
+        assert report.sequences[name].mismatches == 0
+        assert report.sequences[name].max_abs_diff_V == 0.0
+    assert report.verdict in ("bit-exact", "bounded")
 
 
 @pytest.mark.parametrize("target,real", BUILDS)
-def test_closed_loop_on_the_target_equals_the_host_sil(reports, target, real):
+def test_the_fault_sequences_latch_their_fault_on_the_target(reports, target, real):
+    sequences = reports(target, real).sequences
+    for name, bit in FAULTS.items():
+        assert set(sequences[name].fault) == {0, bit}, name
+    assert not sequences["swing-up"].fault.any()
+    # the reset: qube_ctrl_init clears the stall fault, which latches again
+    reset = sequences["reset"]
+    latched = np.flatnonzero(np.diff((reset.fault != 0).astype(int)))
+    assert len(latched) == 3  # latch, cleared by the reset, latch again
+
+
+@pytest.mark.parametrize("target,real", [b for b in BUILDS if b[1] == "float"])
+def test_float_open_loop_differences_are_below_the_float_rounding(reports, float_yardstick,
+                                                                  target, real):
+    for name, run in reports(target, real).sequences.items():
+        if name in float_yardstick:
+            assert run.max_abs_diff_V <= float_yardstick[name], name
+
+
+@pytest.mark.parametrize("target,real", BUILDS)
+def test_closed_loop_from_hanging_on_the_target_against_the_host(reports, build_dir, loop,
+                                                                 target, real):
+    """The whole controller swings up, catches and balances on the target as on the host;
+    the angles part by less than the float build's own rounding moves them (host float
+    against host double), the catch by less than the sensor noise moves it (its seed)."""
     closed = reports(target, real).closed_loop
-    assert closed.duration_s == 10.0
-    assert closed.bit_exact, (closed.max_angle_diff_rad, closed.max_diff_V)
+    assert closed.duration_s == 10.0 and closed.start == "hanging"
+    if closed.bit_exact:
+        return
+    t_target, t_host = closed.catch_time_s
+    assert t_target is not None and t_host is not None
+    plant, spec = loop
+    runs = {}
+    for build in ("float", "double"):
+        for seed in range(4):
+            options = hanging(duration=10.0, noise=True, quantize=True, seed=seed)
+            runs[build, seed] = simulate(plant, CController(spec, build, build_dir), options)
+    yardstick = float(np.max(np.abs(runs["float", 0].x[:, :2] - runs["double", 0].x[:, :2])))
+    assert closed.max_angle_diff_rad <= yardstick
+    caught = [catch_time(runs[real, seed].flags, spec.Ts) for seed in range(4)]
+    assert abs(t_target - t_host) <= max(caught) - min(caught)
 
 
 @pytest.mark.parametrize("target,real", BUILDS)
@@ -118,7 +202,9 @@ def test_the_targets_arithmetic_is_ieee_754(reports, target, real):
     so the bit-exact runs are not luck of the corpus."""
     probe = reports(target, real).probe
     assert probe.pairs >= 4000
-    assert not any(probe.mismatches.values()), probe
+    assert probe.ieee_exact and not any(probe.mismatches.values()), probe
+    # sin and cos are the library's: measured, not required to agree
+    assert set(probe.libm_mismatches) == {"sin", "cos"}
 
 
 def test_the_hostile_corpus_has_what_it_claims(loop):
@@ -140,11 +226,17 @@ def test_cost_is_measured_and_a_1khz_loop_fits(reports, target, real):
     assert 0 < report.object_text_bytes <= report.text_bytes
     assert report.stack_bytes >= report.stack_static_bytes > 0
     assert report.typical_per_step <= report.cycles_per_step
-    # within half the period on the 16 MHz AVR (cycles) and the 25 MHz AN386
-    # (instructions): a 1 kHz loop fits with margin
-    assert report.period_share < 0.5, report.to_text()
+    modes = report.by_mode
+    assert {"balance", "swing-up", "fault", "bad input"} <= set(modes)
+    assert max(count for count, _, _ in modes.values()) == report.cycles_per_step
+    # the balance law fits a 1 kHz loop with margin on the 16 MHz AVR
+    # (cycles) and the 25 MHz AN386 (instructions)
+    assert report.period_share_of(modes["balance"][0]) < 0.5, report.to_text()
+    # the whole controller: the report says whether it fits
+    assert report.fits == (report.period_share <= 0.5)
+    assert ("does NOT fit" in report.to_text()) == (not report.fits)
     if target == "atmega328p":
-        assert report.count_unit == "cycles" and report.cycles_per_step < 8000
+        assert report.count_unit == "cycles" and modes["balance"][0] < 8000
 
 
 def test_the_json_and_the_table(reports):
@@ -153,8 +245,11 @@ def test_the_json_and_the_table(reports):
     assert list(data)[:len(JSON_KEYS)] == list(JSON_KEYS)
     assert data["target"] == "atmega328p" and data["build"] == "float"
     assert all(isinstance(data[k], int) for k in JSON_KEYS[2:7])
+    assert data["cycles_per_step_by_mode"]["swing-up"] <= data["cycles_per_step"]
+    assert data["closed_loop_start"] == "hanging"
+    assert data["verdict"] in ("bit-exact", "bounded")
     table = table_text([report])
-    assert "atmega328p" in table and "cycles" in table
+    assert "atmega328p" in table and "cycles" in table and "swing-up" in table
     assert "of 1 ms at 16 MHz" in report.to_text()
 
 
@@ -212,8 +307,8 @@ def test_the_harness_runs_only_the_controller_it_was_built_with(build_dir, loop)
     with Session(firmware, build_dir) as session:
         assert session.greeting.real_bytes == 4
         assert session.greeting.sha256 in firmware.folder.joinpath("qube_controller.h").read_text()
-        u, status, _, _ = session.step(math.nan, math.pi, 0.0)
-        assert (float(u), status) == (0.0, 4)  # BAD_INPUT
+        u, status, fault, _, _ = session.step(math.nan, math.pi, 0.0)
+        assert (float(u), status, fault) == (0.0, 4, 0)  # BAD_INPUT, no fault
 
 
 # ---- the firmware examples -------------------------------------------------

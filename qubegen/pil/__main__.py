@@ -16,12 +16,13 @@ import subprocess
 import sys
 
 from qubegen.errors import QubegenError
-from qubegen.pil.report import pil_report, table_text
+from qubegen.pil.report import pil_report
+from qubegen.pil.table import table_text
 from qubegen.pil.targets import TARGETS, get_target, install_command, missing_tools
 
 
 def main(argv=None):
-    """Parse the flags, run and print the reports; exit code 0 ok, 1 not bit-exact, 2 error."""
+    """Parse the flags, run and print the reports; exit code 0 ok (bit-exact or bounded), 1 differs, 2 error."""
     parser = argparse.ArgumentParser(prog="python -m qubegen.pil",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--target", default="all", choices=(*TARGETS, "all"))
@@ -53,7 +54,7 @@ def main(argv=None):
         for report in reports:
             print()
             print(report.to_text())
-    return 0 if all(r.bit_exact for r in reports) else 1
+    return 0 if all(r.verdict != "DIFFERS" for r in reports) else 1
 
 
 def _ensure_tools(targets, install):

@@ -11,6 +11,16 @@ output is the product of the tiny angle and a gain alone), gaps of bad samples j
 1e6 rad, inside the balance window and out of it) and a seeded fuzz of
 random IEEE bit patterns. :func:`recorded_run` is the measured angles of
 a host simulation with noise and quantization, the ordinary workload.
+
+:func:`swingup_sequences` is the whole controller's corpus, each sequence
+the measured angles of a host simulation (the Python reference controller,
+noise and quantization on) of one path through its state machine: from
+hanging at rest through swing-up and catch to balance; a blocked arm (the
+stall fault); an arm driven past ``QUBE_ARM_LIMIT`` (the arm-limit fault);
+the encoders lost during the swing-up (non-finite samples for longer than
+the sensor timeout: the sensor fault); and the blocked arm again with a
+``qube_ctrl_init`` after its fault, which clears it, so the controller
+swings against the blocked arm anew and latches again.
 """
 import math
 
@@ -19,10 +29,11 @@ import numpy as np
 from qubegen.controller.reference import (ANGLE_LIMIT, PI, TWO_PI, ReferenceController,
                                           filter_max_gap)
 from qubegen.controller.request import DesignRequest, design_request
+from qubegen.controller.spec import FLAG_FAULT
 from qubegen.model.linear import linear_model
 from qubegen.model.nonlinear import dynamics_function
 from qubegen.model.params import load_parameters
-from qubegen.sim.simulate import SimOptions, simulate
+from qubegen.sim.simulate import SimOptions, hanging, simulate
 
 #: Inputs beyond the bound or not finite (bad input in every build).
 OUT_OF_BOUND = (math.nan, math.inf, -math.inf, 1e308, -1e308, 1.7976931348623157e308,
@@ -39,6 +50,12 @@ FLOAT_EDGES = (1e-40, -1.4e-45, 1.17549435e-38, 3.4028234e38, 3.5e38, -1e39,
 SUBNORMAL_PROBES = (1e-40, -1e-40, 1.4e-45, 1e-310, 5e-324, 1.1754944e-38, 3e-39)
 #: Samples of the fuzz part of :func:`hostile_samples`.
 FUZZ_SAMPLES = 2000
+#: When the arm is blocked, and the encoders lost, in the fault sequences (s):
+#: half a second into the swing-up.
+FAULT_AT_S = 0.5
+#: How far the arm reference is stepped beyond ``arm_limit`` (rad), at 0.5 s
+#: of balance: the LQR drives the arm past the limit.
+ARM_LIMIT_OVERSHOOT = 0.5
 
 
 def default_loop(parameter_set=None, variant="quanser"):
@@ -142,3 +159,54 @@ def recorded_run(plant, spec, duration=10.0, seed=0):
     options = SimOptions(duration=duration, noise=True, quantize=True, seed=seed)
     result = simulate(plant, ReferenceController(spec), options)
     return np.column_stack([result.y[:, 0], result.y[:, 1], result.theta_ref]), result
+
+
+def swingup_sequences(plant, spec, seed=0, duration=10.0):
+    """The whole controller's sequences (see the module docstring), recorded on the host.
+
+    Parameters
+    ----------
+    plant : casadi.Function
+    spec : ControllerSpec
+        With a supervisor (its stall time, sensor timeout and arm limit
+        set the lengths and the reference step).
+    seed : int
+        Noise seed.
+    duration : float
+        Length of the run from hanging, s.
+
+    Returns
+    -------
+    dict
+        Name -> ``(segments, result)``: the list of sample arrays (N, 3) of
+        ``(theta, alpha, theta_ref)`` as measured, with a ``qube_ctrl_init``
+        before each, and the host simulation they come from. Names:
+        ``swing-up``, ``stall``, ``arm-limit``, ``encoder-loss``, ``reset``.
+    """
+    supervisor = spec.supervisor
+    reference = ReferenceController(spec)
+
+    def run(options):
+        result = simulate(plant, reference, options)
+        return np.column_stack([result.y[:, 0], result.y[:, 1], result.theta_ref]), result
+
+    def after(seconds):  # a run that lasts ``seconds`` past the fault time, to 1 ms
+        return round(FAULT_AT_S + seconds + 0.5, 3)
+
+    common = dict(noise=True, quantize=True, seed=seed)
+    swing, swing_run = run(hanging(duration=duration, **common))
+    stall, stall_run = run(hanging(duration=after(supervisor.stall_time), block_time=FAULT_AT_S,
+                                   **common))
+    limit, limit_run = run(SimOptions(duration=3.0, step_time=0.5,
+                                      step_size=supervisor.arm_limit + ARM_LIMIT_OVERSHOOT,
+                                      **common))
+    loss, loss_run = run(hanging(duration=after(supervisor.sensor_timeout),
+                                 encoder_loss_time=FAULT_AT_S, **common))
+    # the reset half a second after the stall latched: a fresh controller
+    # meets the still blocked arm, swings against it and stalls again
+    twice, twice_run = run(hanging(duration=round(2 * after(supervisor.stall_time), 3),
+                                   block_time=FAULT_AT_S, **common))
+    latch = int(np.flatnonzero(twice_run.flags & FLAG_FAULT)[0]) + round(0.5 / spec.Ts)
+    return {"swing-up": ([swing], swing_run), "stall": ([stall], stall_run),
+            "arm-limit": ([limit], limit_run), "encoder-loss": ([loss], loss_run),
+            "reset": ([twice[:latch], twice[latch:]], twice_run)}

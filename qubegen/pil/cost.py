@@ -30,6 +30,10 @@
 import re
 import subprocess
 
+import numpy as np
+
+from qubegen.controller.spec import (FLAG_BAD_INPUT, FLAG_BALANCING, FLAG_FAULT,
+                                     FLAG_OUT_OF_WINDOW, FLAG_SWINGING)
 from qubegen.pil.targets import ICOUNT_SHIFT, SYSTICK_NS, PilError, get_target
 
 #: Relocation types of a call or tail call, per target.
@@ -214,3 +218,31 @@ def _tool(target, name, *args):
     if out.returncode != 0:
         raise PilError(f"{program} {' '.join(args)} failed: {out.stderr.strip()}")
     return out.stdout
+
+
+#: The controller's modes a step is counted in, by the status it leaves:
+#: the fault's steps are the latching one and the latched ones; out of
+#: window is the balance-only controller's.
+MODES = (("balance", FLAG_BALANCING), ("swing-up", FLAG_SWINGING), ("fault", FLAG_FAULT),
+         ("bad input", FLAG_BAD_INPUT), ("out of window", FLAG_OUT_OF_WINDOW))
+
+
+def worst_by_mode(counts, status):
+    """``{mode: (worst count, its index, median count)}`` of each mode that occurs.
+
+    Parameters
+    ----------
+    counts : array_like of int
+        Instructions or cycles per step.
+    status : array_like of int
+        The status after each step.
+    """
+    counts = np.asarray(counts, dtype=np.int64)
+    status = np.asarray(status, dtype=np.int64)
+    worst = {}
+    for name, bit in MODES:
+        where = np.flatnonzero(status & bit)
+        if where.size:
+            i = int(where[np.argmax(counts[where])])
+            worst[name] = (int(counts[i]), i, int(np.median(counts[where])))
+    return worst

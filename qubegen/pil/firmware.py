@@ -89,7 +89,8 @@ def harness_text(target, real):
         target=target.name, real=real, real_bytes=8 if real == "double" else 4,
         hex_digits=16 if real == "double" else 8, paint_bytes=target.paint_bytes,
         calibration_nops=CALIBRATION_NOPS, icount_shift=ICOUNT_SHIFT, line_bytes=64,
-        fmod="fmod" if real == "double" else "fmodf")
+        fmod="fmod" if real == "double" else "fmodf",
+        sin="sin" if real == "double" else "sinf", cos="cos" if real == "double" else "cosf")
 
 
 def linker_script_text():
@@ -143,9 +144,10 @@ def build_ops_firmware(spec, target, real, build_dir=None):
     """The operation probe: the harness with ``-DPIL_OPS`` and no controller.
 
     It answers ``O a b`` with the target's ``a + b``, ``a - b``, ``a * b``,
-    ``fmod(a, b)`` (``fmodf`` in float) and comparisons, so that the
-    arithmetic the controller uses can be held against IEEE 754 operation
-    by operation (:func:`qubegen.pil.report.probe_operations`). ``spec``
+    ``fmod(a, b)``, ``sin(a)``, ``cos(a)`` (``fmodf``, ``sinf``, ``cosf`` in
+    float) and comparisons, so that the arithmetic the controller uses can
+    be held against IEEE 754 and the host's libm operation by operation
+    (:func:`qubegen.pil.verify.probe_operations`). ``spec``
     only supplies the header (``qube_real_t``).
 
     Returns

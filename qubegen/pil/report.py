@@ -1,13 +1,23 @@
 """The PIL report of one target and build: :func:`pil_report` and :class:`PilReport`.
 
 :func:`pil_report` builds the firmware, runs the open-loop corpus (the
-hostile samples and a recorded 10-s closed-loop run) and the closed loop on
-the emulator against the host build of the same precision, probes the
-target's arithmetic against IEEE 754, and measures the cost
-(:mod:`qubegen.pil.cost`). It works for any controller with the
-``qube_ctrl_init`` / ``qube_ctrl_step`` / ``qube_ctrl_status`` API: today's
-balance controller, and the swing-up one with its extra status bits.
-:func:`table_text` lays several reports side by side.
+hostile samples, a recorded 10-s balance run and, for the whole
+controller, the swing-up and fault sequences of
+:func:`qubegen.pil.corpus.swingup_sequences`) and the closed loop (from
+hanging for the whole controller) on the emulator against the host build
+of the same precision, voltage, status and latched fault at every sample;
+probes the target's arithmetic against IEEE 754 and its ``sin``/``cos``
+against the host's; and measures the cost (:mod:`qubegen.pil.cost`),
+the worst step per mode (balance, swing-up, fault, bad input). It works
+for the balance-only controller and the whole one.
+:func:`qubegen.pil.table.table_text` lays several reports side by side.
+
+The verdict (:attr:`PilReport.verdict`): ``bit-exact``; ``bounded`` when
+the only differences are voltages of swing-up steps (the one place the
+controller calls ``sin`` and ``cos``, which each libm rounds its own way,
+:mod:`qubegen.pil.verify`), with the status and fault equal at every
+sample open loop, the target's IEEE operations exact, and the closed loop
+caught on both sides; ``DIFFERS`` otherwise.
 """
 from dataclasses import dataclass
 import time
@@ -16,16 +26,24 @@ import numpy as np
 
 from qubegen.codegen.build import CController
 from qubegen.controller.spec import spec_sha256
-from qubegen.pil.corpus import default_loop, hostile_samples, recorded_run
+from qubegen.controller.spec import FLAG_SWINGING
+from qubegen.pil.corpus import default_loop, hostile_samples, recorded_run, swingup_sequences
 from qubegen.pil.cost import (calibration_error, call_graph, double_precision_uses,
-                              section_sizes, stack_usage, static_stack_bound, symbol_size)
+                              section_sizes, stack_usage, static_stack_bound, symbol_size,
+                              worst_by_mode)
 from qubegen.pil.firmware import CALIBRATION_NOPS, build_firmware
+from qubegen.pil.probe import probe_operations
 from qubegen.pil.run import Session
+from qubegen.pil.table import closed_text, probe_text
 from qubegen.pil.targets import PilError, check_build, require_tools
-from qubegen.pil.verify import closed_loop, open_loop, probe_operations
+from qubegen.pil.verify import closed_loop, open_loop
 
 #: A typical Cortex-M4F clock (STM32F407), quoted beside the AN386's 25 MHz.
 FAST_M4_HZ = 168_000_000
+#: Share of the sample period the worst step may take for the loop to "fit
+#: with margin": the rest is the encoder read, the motor write, the
+#: application and the interrupt latencies.
+MARGIN = 0.5
 
 
 @dataclass(frozen=True)
@@ -74,6 +92,12 @@ class PilReport:
     spec_sha256 : str
     seconds : float
         Wall time of the whole report.
+    by_mode : dict
+        Mode (``balance``, ``swing-up``, ``fault``, ``bad input``, ``out of
+        window``) -> ``(worst count, (theta, alpha, theta_ref) of it, median
+        count)`` over every sample run, open and closed loop.
+    sequences : dict
+        Open-loop sequence name -> ``qubegen.pil.verify.OpenLoop``.
     """
 
     target: str
@@ -104,6 +128,8 @@ class PilReport:
     double_uses: tuple
     spec_sha256: str
     seconds: float
+    by_mode: dict = None
+    sequences: dict = None
 
     @property
     def period_share(self):
@@ -115,6 +141,29 @@ class PilReport:
         """True when every open-loop output and the closed loop equal the host's to the bit."""
         closed = self.closed_loop is None or self.closed_loop.bit_exact
         return self.open_loop_mismatches == 0 and closed
+
+    @property
+    def verdict(self):
+        """``"bit-exact"``, ``"bounded"`` (the module docstring says when) or ``"DIFFERS"``."""
+        if self.bit_exact:
+            return "bit-exact"
+        runs = (self.sequences or {}).values()
+        flags_equal = all(run.flag_mismatches == 0 for run in runs)
+        only_swinging = all(np.all(run.differing_status & FLAG_SWINGING) for run in runs)
+        ieee = self.probe is None or self.probe.ieee_exact
+        closed = self.closed_loop
+        caught = closed is None or closed.bit_exact or (
+            closed.catch_time_s is not None and None not in closed.catch_time_s)
+        return "bounded" if flags_equal and only_swinging and ieee and caught else "DIFFERS"
+
+    @property
+    def fits(self):
+        """True when the worst step of every mode takes at most :data:`MARGIN` of the period."""
+        return self.period_share <= MARGIN
+
+    def period_share_of(self, count):
+        """Share of one sample period ``count`` cycles take at ``clock_hz``."""
+        return count / (self.clock_hz * self.period_s)
 
     def to_json(self):
         """The ``--json`` dict: ``target``, ``build``, ``text_bytes``, ``data_bytes``,
@@ -143,7 +192,33 @@ class PilReport:
                 "pairs": self.probe.pairs, "mismatches": dict(self.probe.mismatches)},
             "double_precision_uses": None if self.double_uses is None else list(self.double_uses),
             "cflags": list(self.cflags), "spec_sha256": self.spec_sha256,
-            "wall_s": self.seconds,
+            "wall_s": self.seconds, **self._json_additions()}
+
+    def _json_additions(self):
+        """The keys added with the whole controller: per-mode cost, sequences, verdict."""
+        closed, probe, by_mode = self.closed_loop, self.probe, self.by_mode or {}
+        return {
+            "verdict": self.verdict,
+            "cycles_per_step_by_mode": {m: c for m, (c, _, _) in by_mode.items()},
+            "period_share_by_mode": {m: self.period_share_of(c)
+                                     for m, (c, _, _) in by_mode.items()},
+            "typical_per_step_by_mode": {m: t for m, (_, _, t) in by_mode.items()},
+            "worst_sample_by_mode": {m: list(x) for m, (_, x, _) in by_mode.items()},
+            "fits_1khz_with_margin": self.fits,
+            "open_loop_sequences": {name: {
+                "samples": run.samples, "mismatches": run.mismatches,
+                "voltage_mismatches": run.voltage_mismatches,
+                "flag_mismatches": run.flag_mismatches, "max_abs_diff_V": run.max_abs_diff_V,
+                "faults": sorted({int(f) for f in run.fault if f})}
+                for name, run in (self.sequences or {}).items()},
+            "closed_loop_start": None if closed is None else closed.start,
+            "closed_loop_flags_equal": None if closed is None else closed.flags_equal,
+            "closed_loop_voltage_mismatches": None if closed is None
+            else closed.voltage_mismatches,
+            "closed_loop_max_diff_V": None if closed is None else closed.max_diff_V,
+            "closed_loop_catch_time_s": None if closed is None else list(closed.catch_time_s),
+            "libm_mismatches": None if probe is None else probe.libm_mismatches,
+            "libm_max_ulps": None if probe is None else probe.libm_max_ulps,
         }
 
     def to_text(self):
@@ -170,23 +245,32 @@ class PilReport:
             f"  open loop: {self.open_loop_samples} samples, {self.open_loop_mismatches} differ "
             f"from the host {self.build} build; max |u - u_host| = {self.max_abs_diff_V:.3g} V",
         ]
+        if self.by_mode:
+            lines.append("  worst step per mode: " + "; ".join(
+                f"{mode} {count} ({100 * self.period_share_of(count):.2f} %, median {median})"
+                for mode, (count, _, median) in self.by_mode.items()))
+        over = [mode for mode, (count, _, _) in (self.by_mode or {}).items()
+                if self.period_share_of(count) > MARGIN]
+        lines.append(f"  a {1 / self.period_s:g} Hz loop at {self.clock_hz / 1e6:g} MHz: " + (
+            f"fits with margin (worst step {100 * self.period_share:.1f} % of the period, "
+            f"at most {100 * MARGIN:g} %)" if self.fits else
+            f"does NOT fit with margin: the worst {', '.join(over) or 'step'} step takes "
+            f"{100 * self.period_share:.1f} % of the period (at most {100 * MARGIN:g} % "
+            f"leaves room for the rest of the firmware)"))
+        for name, run in (self.sequences or {}).items():
+            faults = sorted({int(f) for f in run.fault if f})
+            lines.append(f"    {name}: {run.samples} samples, {run.voltage_mismatches} voltages "
+                         f"and {run.flag_mismatches} status/fault differ, max |du| "
+                         f"{run.max_abs_diff_V:.3g} V" + (f", faults {faults}" if faults else ""))
         if self.closed_loop is not None:
-            c = self.closed_loop
-            lines.append(f"  closed loop: {c.duration_s:g} s, one sample per exchange "
-                         f"({c.seconds:.1f} s wall): "
-                         + ("bit-exact with the host build" if c.bit_exact else
-                            f"max angle difference {c.max_angle_diff_rad:.3g} rad, "
-                            f"max |du| {c.max_diff_V:.3g} V"))
+            lines.append(closed_text(self.closed_loop))
         if self.probe is not None:
-            bad = {k: v for k, v in self.probe.mismatches.items() if v}
-            verdict = (f"DIFFER from IEEE 754: {bad} (first {self.probe.first})" if bad
-                       else "equal IEEE 754 (NumPy) to the bit")
-            lines.append(f"  arithmetic probe: {self.probe.pairs} operand pairs, + - * fmod and "
-                         f"comparisons {verdict}")
+            lines.append(probe_text(self.probe))
         if self.double_uses is not None:
             lines.append("  double-precision arithmetic in the object: "
                          + (f"{len(self.double_uses)} uses, e.g. {self.double_uses[:3]}"
                             if self.double_uses else "none"))
+        lines.append(f"  verdict: {self.verdict}")
         return "\n".join(lines)
 
 
@@ -232,16 +316,20 @@ def pil_report(target, real, spec=None, plant=None, closed_loop_s=10.0, recorded
     plant = default_plant if plant is None else plant
     firmware = build_firmware(spec, target, real, build_dir)
     host = CController(spec, real, build_dir)
-    recorded = recorded_run(plant, spec, recorded_s, seed)[0]
-    hostile = hostile_samples(spec, seed)
+    sequences = {"hostile": [hostile_samples(spec, seed)],
+                 "recorded": [recorded_run(plant, spec, recorded_s, seed)[0]]}
+    if spec.supervisor is not None:
+        sequences.update((name, segments) for name, (segments, _) in
+                         swingup_sequences(plant, spec, seed, recorded_s).items())
     with Session(firmware, build_dir) as session:
         greeting = session.greeting
         if greeting.sha256 != spec_sha256(spec):
             raise PilError(f"{firmware.elf}: runs spec {greeting.sha256}, not {spec_sha256(spec)}")
-        runs = [open_loop(session, host, hostile), open_loop(session, host, recorded)]
+        named = {name: open_loop(session, host, segments) for name, segments in sequences.items()}
         closed = None
         if closed_loop_s:
             closed = closed_loop(session, plant, spec, closed_loop_s, seed, build_dir)
+    runs = list(named.values())
     error = calibration_error(target, greeting, CALIBRATION_NOPS)
     if error != 0:
         raise PilError(f"{target.name}: the step counter miscounts {CALIBRATION_NOPS} nops "
@@ -252,8 +340,12 @@ def pil_report(target, real, spec=None, plant=None, closed_loop_s=10.0, recorded
     static, library = static_stack_bound(stack_usage(firmware.stack_usage),
                                          call_graph(target, firmware.controller_object))
     counts = np.concatenate([run.counts for run in runs] + ([closed.counts] if closed else []))
+    status = np.concatenate([run.status for run in runs] + ([closed.status] if closed else []))
     worst = int(np.argmax(counts))
-    samples = np.vstack([hostile, recorded] + ([closed.samples] if closed else []))
+    samples = np.vstack([s for segments in sequences.values() for s in segments]
+                        + ([closed.samples] if closed else []))
+    by_mode = {mode: (count, tuple(float(v) for v in samples[i]), median)
+               for mode, (count, i, median) in worst_by_mode(counts, status).items()}
     painted = int(max(run.stack.max() for run in runs))
     diffs = [run.max_abs_diff_V for run in runs] + ([closed.max_diff_V] if closed else [])
     double_uses = None
@@ -266,24 +358,12 @@ def pil_report(target, real, spec=None, plant=None, closed_loop_s=10.0, recorded
         stack_bytes=max(painted, static), stack_painted_bytes=painted,
         stack_static_bytes=static, stack_library_calls=tuple(library),
         object_text_bytes=section_sizes(target, firmware.controller_object)["text"],
-        cycles_per_step=int(counts[worst]), typical_per_step=int(np.median(runs[1].counts)),
+        cycles_per_step=int(counts[worst]),
+        typical_per_step=int(np.median(named["recorded"].counts)),
         count_unit=target.count_unit, clock_hz=target.clock_hz, period_s=spec.Ts,
         worst_sample=tuple(float(v) for v in samples[worst]), calibration_error=error,
         open_loop_samples=sum(run.samples for run in runs),
         open_loop_mismatches=sum(run.mismatches for run in runs),
         max_abs_diff_V=float(max(diffs)), closed_loop=closed, probe=probe,
         double_uses=double_uses, spec_sha256=spec_sha256(spec),
-        seconds=time.perf_counter() - start)
-
-
-def table_text(reports):
-    """The reports side by side: flash, RAM, stack, worst step, share of the period, max |du|."""
-    header = (f"{'target':<11} {'build':<6} {'flash B':>8} {'RAM B':>6} {'stack B':>8} "
-              f"{'worst step':>20} {'of 1 ms':>8} {'max |du| V':>11}  bit-exact")
-    rows = [header, "-" * len(header)]
-    for r in reports:
-        rows.append(f"{r.target:<11} {r.build:<6} {r.text_bytes + r.data_bytes:>8} "
-                    f"{r.data_bytes + r.bss_bytes + r.stack_bytes:>6} {r.stack_bytes:>8} "
-                    f"{r.cycles_per_step:>7} {r.count_unit:<12} {100 * r.period_share:>7.2f}% "
-                    f"{r.max_abs_diff_V:>11.3g}  {'yes' if r.bit_exact else 'no'}")
-    return "\n".join(rows)
+        seconds=time.perf_counter() - start, by_mode=by_mode, sequences=named)

@@ -6,7 +6,9 @@ too) is one text line each way, with every number in hex:
 * the firmware greets: ``H <target> <bytes of qube_real_t> <ticks empty>
   <ticks of 500 nops> <ticks of 1000 nops> <spec SHA-256>``;
 * ``S <theta> <alpha> <theta_ref>`` (the IEEE bits of ``qube_real_t``) is
-  answered by ``<u bits> <status> <ticks> <stack bytes>``;
+  answered by ``<u bits> <status> <fault> <ticks> <stack bytes>``
+  (``qube_ctrl_status``, ``qube_ctrl_fault``: 0 for the balance-only
+  controller);
 * ``R`` (``qube_ctrl_init``) by ``R``; ``Q`` ends the run.
 
 Transport: on the Cortex-M4F, QEMU ``mps2-an386`` with semihosting
@@ -77,6 +79,8 @@ class BatchResult:
     u : numpy.ndarray
         Voltages (float32 or float64, as ``qube_real_t``).
     status : numpy.ndarray of int
+    fault : numpy.ndarray of int
+        ``qube_ctrl_fault`` after each step.
     ticks : numpy.ndarray of int
         Raw counter ticks around each ``qube_ctrl_step`` (see :mod:`qubegen.pil.cost`).
     stack : numpy.ndarray of int
@@ -85,6 +89,7 @@ class BatchResult:
 
     u: np.ndarray
     status: np.ndarray
+    fault: np.ndarray
     ticks: np.ndarray
     stack: np.ndarray
 
@@ -174,7 +179,7 @@ class Session:
             raise PilError(f"reset: expected 'R' from the target, got {answer!r}")
 
     def step(self, theta, alpha, theta_ref):
-        """One sample: ``(u, status, ticks, stack)``, ``u`` a NumPy scalar of ``qube_real_t``."""
+        """One sample: ``(u, status, fault, ticks, stack)``, ``u`` a NumPy scalar of ``qube_real_t``."""
         self._send("S " + " ".join(encode([theta, alpha, theta_ref], self.real)) + "\n")
         return self._parse(self._read_line())
 
@@ -189,8 +194,9 @@ class Session:
         dtype = _BITS[self.real][0]
         return BatchResult(u=np.array([r[0] for r in rows], dtype=dtype),
                            status=np.array([r[1] for r in rows], dtype=np.int64),
-                           ticks=np.array([r[2] for r in rows], dtype=np.int64),
-                           stack=np.array([r[3] for r in rows], dtype=np.int64))
+                           fault=np.array([r[2] for r in rows], dtype=np.int64),
+                           ticks=np.array([r[3] for r in rows], dtype=np.int64),
+                           stack=np.array([r[4] for r in rows], dtype=np.int64))
 
     def run_operations(self, pairs):
         """The operation probe (:func:`qubegen.pil.firmware.build_ops_firmware`) on rows ``(a, b)``.
@@ -198,17 +204,18 @@ class Session:
         Returns
         -------
         (numpy.ndarray, numpy.ndarray)
-            The bits of ``a + b``, ``a - b``, ``a * b`` and ``fmod(a, b)``,
-            shape (N, 4) of unsigned integers, and the comparison flags (N,).
+            The bits of ``a + b``, ``a - b``, ``a * b``, ``fmod(a, b)``,
+            ``sin(a)`` and ``cos(a)``, shape (N, 6) of unsigned integers,
+            and the comparison flags (N,).
         """
         def parse(line):
             words = line.split()
-            if len(words) != 5 or words[0] == "E":
-                raise PilError(f"operation: expected 5 words from the target, got {line!r}")
+            if len(words) != 7 or words[0] == "E":
+                raise PilError(f"operation: expected 7 words from the target, got {line!r}")
             return [int(w, 16) for w in words]
 
         rows = np.array(self._batch("O", pairs, 2, parse), dtype=np.uint64)
-        return rows[:, :4].astype(_BITS[self.real][1]), rows[:, 4].astype(np.int64)
+        return rows[:, :6].astype(_BITS[self.real][1]), rows[:, 6].astype(np.int64)
 
     def _batch(self, command, values, width, parse):
         """Write one ``command`` line per row of ``values`` (a thread feeds the pipe) and parse
@@ -247,11 +254,10 @@ class Session:
 
     def _parse(self, line):
         words = line.split()
-        if len(words) != 4 or words[0] == "E":
-            raise PilError(f"sample: expected 'u status ticks stack' from the target, "
+        if len(words) != 5 or words[0] == "E":
+            raise PilError(f"sample: expected 'u status fault ticks stack' from the target, "
                            f"got {line!r}")
-        return (decode(words[0], self.real), int(words[1], 16), int(words[2], 16),
-                int(words[3], 16))
+        return (decode(words[0], self.real), *(int(w, 16) for w in words[1:]))
 
     def _send(self, text):
         try:
@@ -295,10 +301,10 @@ class Session:
 class PilController:
     """The controller on the emulated MCU, for :func:`qubegen.sim.simulate.simulate`.
 
-    ``reset()``, ``step(theta, alpha, theta_ref) -> volts`` and ``status``,
-    as :class:`qubegen.controller.reference.ReferenceController`; every
-    ``step`` is one exchange with the target. ``ticks`` and ``stack`` keep
-    each step's counter ticks and stack use.
+    ``reset()``, ``step(theta, alpha, theta_ref) -> volts``, ``status`` and
+    ``fault``, as :class:`qubegen.controller.reference.ReferenceController`;
+    every ``step`` is one exchange with the target. ``ticks``, ``stack``
+    and ``faults`` keep each step's counter ticks, stack use and latched fault.
 
     Parameters
     ----------
@@ -307,20 +313,25 @@ class PilController:
 
     def __init__(self, session):
         self.session = session
+        self.reset_records()
+
+    def reset_records(self):
+        """Forget the status and the recorded steps (as ``qube_ctrl_init`` leaves them)."""
         self.status = 0
+        self.fault = 0
         self.ticks = []
         self.stack = []
+        self.faults = []
 
     def reset(self):
-        """``qube_ctrl_init`` on the target; forgets the recorded ticks."""
+        """``qube_ctrl_init`` on the target; forgets the recorded steps."""
         self.session.reset()
-        self.status = 0
-        self.ticks = []
-        self.stack = []
+        self.reset_records()
 
     def step(self, theta, alpha, theta_ref):
         """One sample through the target: measured angles and reference (rad) -> volts."""
-        u, self.status, ticks, stack = self.session.step(theta, alpha, theta_ref)
+        u, self.status, self.fault, ticks, stack = self.session.step(theta, alpha, theta_ref)
         self.ticks.append(ticks)
         self.stack.append(stack)
+        self.faults.append(self.fault)
         return float(u)

@@ -1,18 +1,27 @@
 """The PIL comparisons: the target against the host build of the same precision.
 
-* :func:`open_loop`: a batch of samples through the target and through the
-  host's cffi build (:class:`qubegen.codegen.build.CController`), voltage
-  bits and status compared sample by sample.
+* :func:`open_loop`: a sequence of samples (one segment, or several with a
+  ``qube_ctrl_init`` before each) through the target and through the
+  host's cffi build (:class:`qubegen.codegen.build.CController`): voltage
+  bits, status and latched fault compared sample by sample.
 * :func:`closed_loop`: :func:`qubegen.sim.simulate.simulate` twice on the
   same plant and options, once with the controller on the emulated MCU
   (:class:`qubegen.pil.run.PilController`, one exchange per sample), once
-  with the host build; the trajectories compared.
-* :func:`probe_operations`: the target's ``+``, ``-``, ``*``, ``fmod`` and
-  comparisons (:func:`qubegen.pil.firmware.build_ops_firmware`) against
-  NumPy's IEEE 754 ones, operation by operation. A NaN result is compared as
-  "a NaN" only: IEEE leaves a NaN's sign and payload open (x86 SSE gives a
-  negative quiet NaN for inf - inf, the Cortex-M4F's VFP a positive one),
-  and the controller never outputs one.
+  with the host build; the trajectories, status and faults compared. The
+  whole controller starts hanging at rest (swing-up, catch, balance).
+
+The target's arithmetic itself is probed in :mod:`qubegen.pil.probe`.
+
+Where the target and the host differ. ``+ - * /``, ``fmod``, ``fabs``,
+``copysign`` and the comparisons are exact IEEE operations on both
+(``-ffp-contract=off``: no fused multiply-add), so the balance law, the
+filters, the bad-input rule and the supervisor agree to the bit. ``sin``
+and ``cos`` are not IEEE operations: each libm rounds them its own way
+(glibc's are correctly rounded in practice, newlib's and avr-libc's are
+within an ulp or so but not always the nearest), and only the swing-up law
+calls them. So on swing-up samples a target's voltage can differ from the
+host's by the law's response to one ulp of ``sin`` or ``cos``; in closed
+loop that difference then feeds back through the plant.
 """
 from dataclasses import dataclass
 import math
@@ -21,14 +30,12 @@ import time
 import numpy as np
 
 from qubegen.codegen.build import CController
+from qubegen.controller.spec import FLAG_BALANCING, FLAG_SWINGING
 from qubegen.pil.cost import step_count
-from qubegen.pil.firmware import build_ops_firmware
-from qubegen.pil.run import PilController, Session
-from qubegen.sim.simulate import SimOptions, simulate
+from qubegen.pil.run import PilController
+from qubegen.sim.simulate import SimOptions, hanging, simulate
 
 _DTYPES = {"double": (np.float64, np.uint64), "float": (np.float32, np.uint32)}
-#: Operations of the probe, in the order the harness answers them.
-OPERATIONS = ("add", "sub", "mul", "fmod")
 
 
 @dataclass(frozen=True)
@@ -39,9 +46,19 @@ class OpenLoop:
     ----------
     samples : int
     mismatches : int
-        Samples whose voltage bits or status differ.
+        Samples whose voltage bits, status or fault differ.
     max_abs_diff_V : float
         Largest ``|u_target - u_host|`` in V (0.0 when bit-exact).
+    voltage_mismatches : int
+        Samples whose voltage bits differ.
+    flag_mismatches : int
+        Samples whose status or latched fault differ.
+    differing_status : numpy.ndarray of int
+        The host's status of the samples whose voltage differs.
+    status : numpy.ndarray of int
+        The target's status after each step.
+    fault : numpy.ndarray of int
+        The target's ``qube_ctrl_fault`` after each step.
     counts : numpy.ndarray of int
         Instructions or cycles of each step (:func:`qubegen.pil.cost.step_count`).
     stack : numpy.ndarray of int
@@ -56,6 +73,11 @@ class OpenLoop:
     counts: np.ndarray
     stack: np.ndarray
     seconds: float
+    voltage_mismatches: int = 0
+    flag_mismatches: int = 0
+    differing_status: np.ndarray = None
+    status: np.ndarray = None
+    fault: np.ndarray = None
 
 
 @dataclass(frozen=True)
@@ -66,9 +88,22 @@ class ClosedLoop:
     ----------
     duration_s : float
     bit_exact : bool
-        States, voltages and status identical to the bit.
+        States, voltages, status and faults identical to the bit.
     max_angle_diff_rad : float
     max_diff_V : float
+    start : str
+        ``"hanging"`` (at rest, the whole controller) or ``"upright"``.
+    flags_equal : bool
+        Status and latched fault identical at every sample.
+    voltage_mismatches : int
+        Samples whose voltage bits differ.
+    first_difference_s : float or None
+        Time of the first sample whose voltage differs (None: none).
+    catch_time_s : tuple of 2 float or None
+        First balancing sample after swinging, target and host (None
+        each when it never happens).
+    status : numpy.ndarray of int
+        The target's status at each sample.
     seconds : float
         Wall time of the PIL run (one exchange per sample).
     samples : numpy.ndarray
@@ -85,138 +120,158 @@ class ClosedLoop:
     seconds: float
     samples: np.ndarray
     counts: np.ndarray
-
-
-@dataclass(frozen=True)
-class OperationProbe:
-    """The target's arithmetic against IEEE 754 (NumPy) on random operands.
-
-    Attributes
-    ----------
-    pairs : int
-    mismatches : dict
-        Operation name (``add``, ``sub``, ``mul``, ``fmod``, ``compare``) ->
-        number of operand pairs whose result differs.
-    first : tuple
-        ``(operation, a, b, target bits, IEEE bits)`` of the first mismatch, or ().
-    """
-
-    pairs: int
-    mismatches: dict
-    first: tuple
+    start: str = "upright"
+    flags_equal: bool = True
+    voltage_mismatches: int = 0
+    first_difference_s: float = None
+    catch_time_s: tuple = None
+    status: np.ndarray = None
 
 
 def open_loop(session, host, samples):
-    """Run ``samples`` (N, 3) through the target of ``session`` and the host controller ``host``.
+    """Run ``samples`` through the target of ``session`` and the host controller ``host``.
 
-    Both start from ``qube_ctrl_init``; the inputs are rounded to
-    ``qube_real_t`` the same way on both sides (NumPy's IEEE conversion).
+    Parameters
+    ----------
+    session : qubegen.pil.run.Session
+    host : qubegen.codegen.build.CController
+        The host build of the same spec and precision.
+    samples : array_like (N, 3) or list of them
+        Rows ``(theta, alpha, theta_ref)``; a list is a sequence of
+        segments with a ``qube_ctrl_init`` before each (a reset mid-sequence).
+        Both sides start from ``qube_ctrl_init``; the inputs are rounded
+        to ``qube_real_t`` the same way on both (NumPy's IEEE conversion).
 
     Returns
     -------
     OpenLoop
     """
-    samples = np.asarray(samples, dtype=np.float64)
-    session.reset()
+    segments = [np.asarray(s, dtype=np.float64).reshape(-1, 3)
+                for s in (samples if isinstance(samples, (list, tuple)) else [samples])]
     start = time.perf_counter()
-    batch = session.run_batch(samples)
+    batches = []
+    for segment in segments:
+        session.reset()
+        batches.append(session.run_batch(segment))
     seconds = time.perf_counter() - start
-    host.reset()
-    with np.errstate(all="ignore"):
-        u_host, flags_host = host.step_many(samples[:, 0], samples[:, 1], samples[:, 2])
+    u = np.concatenate([b.u for b in batches])
+    status = np.concatenate([b.status for b in batches])
+    fault = np.concatenate([b.fault for b in batches])
+    u_host, status_host, fault_host = host_steps(host, segments)
     itype = _DTYPES[session.real][1]
-    differs = (batch.u.view(itype) != u_host.view(itype)) | (batch.status != flags_host)
-    diff = np.abs(batch.u.astype(np.float64) - u_host.astype(np.float64))
+    volts = u.view(itype) != u_host.view(itype)
+    flags = (status != status_host) | (fault != fault_host)
+    diff = np.abs(u.astype(np.float64) - u_host.astype(np.float64))
     target = session.firmware.target
-    counts = np.array([step_count(target, t, session.greeting) for t in batch.ticks])
-    return OpenLoop(samples=int(samples.shape[0]), mismatches=int(np.count_nonzero(differs)),
+    counts = np.array([step_count(target, t, session.greeting)
+                       for b in batches for t in b.ticks], dtype=np.int64)
+    return OpenLoop(samples=int(u.size), mismatches=int(np.count_nonzero(volts | flags)),
                     max_abs_diff_V=float(np.max(diff, initial=0.0)), counts=counts,
-                    stack=batch.stack, seconds=seconds)
+                    stack=np.concatenate([b.stack for b in batches]), seconds=seconds,
+                    voltage_mismatches=int(np.count_nonzero(volts)),
+                    flag_mismatches=int(np.count_nonzero(flags)),
+                    differing_status=status_host[volts], status=status, fault=fault)
 
 
-def closed_loop(session, plant, spec, duration=10.0, seed=0, build_dir=None):
+def host_steps(host, segments):
+    """The host build's ``(u, status, fault)`` for ``segments``, reset before each.
+
+    The inputs are rounded to ``qube_real_t`` by NumPy first (as
+    :func:`qubegen.pil.run.encode` does for the target), so the C call
+    receives the very value the target does.
+    """
+    dtype = _DTYPES[host.real][0]
+    u, status, fault = [], [], []
+    step = host.step
+    for segment in segments:
+        host.reset()
+        with np.errstate(over="ignore"):
+            rows = segment.astype(dtype).astype(np.float64).tolist()
+        for theta, alpha, ref in rows:
+            u.append(step(theta, alpha, ref))
+            status.append(host.status)
+            fault.append(host.fault)
+    return (np.array(u, dtype=dtype), np.array(status, dtype=np.int64),
+            np.array(fault, dtype=np.int64))
+
+
+class _Recording:
+    """A controller that keeps the latched fault after each step (for the host side)."""
+
+    def __init__(self, controller):
+        self.controller = controller
+        self.faults = []
+
+    @property
+    def status(self):
+        return self.controller.status
+
+    def reset(self):
+        self.controller.reset()
+        self.faults = []
+
+    def step(self, theta, alpha, theta_ref):
+        u = self.controller.step(theta, alpha, theta_ref)
+        self.faults.append(self.controller.fault)
+        return u
+
+
+def closed_loop(session, plant, spec, duration=10.0, seed=0, build_dir=None, options=None):
     """Simulate ``duration`` s with the controller on the target and with the host build.
 
-    Noise and quantization on (:class:`qubegen.sim.simulate.SimOptions`
-    defaults otherwise: upright start, the pi/2 step of the arm at 1 s).
+    Noise and quantization on. The whole controller (a spec with a
+    supervisor) starts hanging at rest with no reference step
+    (:func:`qubegen.sim.simulate.hanging`: swing-up, catch, balance); the
+    balance-only one upright, with the pi/2 step of the arm at 1 s
+    (:class:`qubegen.sim.simulate.SimOptions`' defaults). ``options``
+    replaces either.
 
     Returns
     -------
     ClosedLoop
     """
-    options = SimOptions(duration=duration, noise=True, quantize=True, seed=seed)
-    host = simulate(plant, CController(spec, session.real, build_dir), options)
+    whole = spec.supervisor is not None
+    if options is None:
+        make = hanging if whole else SimOptions
+        options = make(duration=duration, noise=True, quantize=True, seed=seed)
+    host_controller = _Recording(CController(spec, session.real, build_dir))
+    host = simulate(plant, host_controller, options)
     controller = PilController(session)
     start = time.perf_counter()
     target = simulate(plant, controller, options)
     seconds = time.perf_counter() - start
     firmware_target = session.firmware.target
     counts = np.array([step_count(firmware_target, t, session.greeting)
-                       for t in controller.ticks])
-    same = (np.array_equal(target.x, host.x, equal_nan=True)
-            and np.array_equal(target.u, host.u, equal_nan=True)
-            and np.array_equal(target.flags, host.flags))
+                       for t in controller.ticks], dtype=np.int64)
+    flags_equal = (np.array_equal(target.flags, host.flags)
+                   and controller.faults == host_controller.faults)
+    itype = _DTYPES[session.real][1]
+    volts = (target.u.astype(_DTYPES[session.real][0]).view(itype)
+             != host.u.astype(_DTYPES[session.real][0]).view(itype))
+    same = (np.array_equal(target.x, host.x, equal_nan=True) and not volts.any()
+            and flags_equal)
     with np.errstate(invalid="ignore"):
         angles = np.nan_to_num(np.abs(target.x[:, :2] - host.x[:, :2]), nan=math.inf)
-        volts = np.nan_to_num(np.abs(target.u - host.u), nan=math.inf)
-    return ClosedLoop(duration_s=float(duration), bit_exact=bool(same),
+        diff_v = np.nan_to_num(np.abs(target.u - host.u), nan=math.inf)
+    first = np.flatnonzero(volts)
+    return ClosedLoop(duration_s=float(options.duration), bit_exact=bool(same),
                       max_angle_diff_rad=float(np.max(angles, initial=0.0)),
-                      max_diff_V=float(np.max(volts, initial=0.0)), seconds=seconds,
-                      samples=np.column_stack([target.y, target.theta_ref]), counts=counts)
+                      max_diff_V=float(np.max(diff_v, initial=0.0)), seconds=seconds,
+                      samples=np.column_stack([target.y, target.theta_ref]), counts=counts,
+                      start="hanging" if tuple(options.x0) == (0.0, 0.0, 0.0, 0.0)
+                      else "upright", flags_equal=bool(flags_equal),
+                      voltage_mismatches=int(np.count_nonzero(volts)),
+                      first_difference_s=float(first[0] * options.Ts) if first.size else None,
+                      catch_time_s=(catch_time(target.flags, options.Ts),
+                                    catch_time(host.flags, options.Ts)),
+                      status=target.flags)
 
 
-def operand_pairs(real, n=4000, seed=0):
-    """Random operand pairs ``(a, b)``, shape (n, 2), for :func:`probe_operations`.
-
-    A quarter each: random IEEE bit patterns of ``real`` (NaNs, infinities,
-    subnormals included); log-uniform magnitudes over the whole range with
-    random signs; the controller's own kind (``|a|`` up to 1e6 against
-    2 pi, gains times angles, near-cancelling sums); special values.
-    """
-    dtype, itype = _DTYPES[real]
-    rng = np.random.default_rng(seed)
-    q = n // 4
-    bits = rng.integers(0, np.iinfo(itype).max, size=(q, 2), dtype=itype, endpoint=True)
-    with np.errstate(invalid="ignore"):  # NaN patterns stay NaN
-        patterns = bits.view(dtype).astype(np.float64)
-    tiny, huge = (np.finfo(dtype).smallest_subnormal, np.finfo(dtype).max)
-    logs = rng.uniform(np.log10(tiny), np.log10(huge), size=(q, 2))
-    spread = np.sign(rng.uniform(-1, 1, (q, 2))) * 10.0 ** logs
-    a = rng.uniform(-1e6, 1e6, q) * 10.0 ** -rng.integers(0, 7, q)
-    kind = np.column_stack([a, np.where(rng.uniform(size=q) < 0.5, 2 * math.pi,
-                                        a * (1 + rng.normal(0, 1e-6, q)))])
-    specials = np.array([0.0, -0.0, math.inf, -math.inf, math.nan, float(huge), float(tiny),
-                         float(np.finfo(dtype).tiny), 1.0, -1.0, math.pi, 2 * math.pi, 1e6])
-    special = specials[rng.integers(0, specials.size, size=(n - 3 * q, 2))]
-    with np.errstate(over="ignore", invalid="ignore"):
-        return np.vstack([patterns, spread, kind, special]).astype(dtype).astype(np.float64)
-
-
-def probe_operations(spec, target, real, pairs=None, build_dir=None):
-    """Hold the target's arithmetic against IEEE 754 on ``pairs`` (default :func:`operand_pairs`).
-
-    Returns
-    -------
-    OperationProbe
-    """
-    pairs = operand_pairs(real) if pairs is None else np.asarray(pairs, dtype=np.float64)
-    dtype, itype = _DTYPES[real]
-    firmware = build_ops_firmware(spec, target, real, build_dir)
-    with Session(firmware, build_dir) as session:
-        bits, flags = session.run_operations(pairs)
-    a, b = (pairs[:, 0].astype(dtype), pairs[:, 1].astype(dtype))
-    with np.errstate(all="ignore"):
-        expected = np.column_stack([a + b, a - b, a * b, np.fmod(a, b)]).astype(dtype)
-        want_flags = ((a <= b).astype(int) | (a < b).astype(int) << 1 | (a >= b).astype(int) << 2
-                      | (a > b).astype(int) << 3 | np.isfinite(a).astype(int) << 4)
-    got = bits.view(dtype)
-    same = (bits == expected.view(itype)) | (np.isnan(got) & np.isnan(expected))
-    mismatches = {name: int(np.count_nonzero(~same[:, i])) for i, name in enumerate(OPERATIONS)}
-    mismatches["compare"] = int(np.count_nonzero(flags != want_flags))
-    first = ()
-    bad = np.argwhere(~same)
-    if bad.size:
-        i, j = bad[0]
-        first = (OPERATIONS[j], float(a[i]), float(b[i]), hex(int(bits[i, j])),
-                 hex(int(expected.view(itype)[i, j])))
-    return OperationProbe(pairs=int(pairs.shape[0]), mismatches=mismatches, first=first)
+def catch_time(flags, Ts):
+    """Time of the first balancing sample after a swinging one, s (None: none)."""
+    flags = np.asarray(flags)
+    swung = np.flatnonzero(flags & FLAG_SWINGING)
+    if not swung.size:
+        return None
+    caught = np.flatnonzero(flags[swung[0]:] & FLAG_BALANCING)
+    return float((swung[0] + caught[0]) * Ts) if caught.size else None

@@ -8,6 +8,7 @@ RK4 at 0.25 ms, encoder quantization (2048 counts/rev), the held noise of
 Section 5.1, and one sample of delay between the logged and the applied
 voltage. The fit uses RK4 at the log's 1 ms and does not know the delay.
 """
+import math
 import csv
 import json
 import subprocess
@@ -143,3 +144,26 @@ def test_round_trip_simulate_then_identify(tmp_path):
     assert {"Jr", "Cr", "Jp"} <= {f.name for f in result.fitted}
     identified = load_parameters(tmp_path / "run.toml")
     assert tuple(identified.as_dict())[:12] == PARAMETER_NAMES[:12]
+
+
+def test_a_balancing_held_out_log_is_not_scored(tmp_path):
+    """Upright, the open-loop model is unstable: a free-run prediction of a balance log diverges.
+
+    The diverging prediction is checked first on its own (the linear model about
+    upright has an unstable pole, so an error of one encoder count grows past
+    the whole signal within the held-out second), then identify is seen to
+    leave the held-out part unscored with a note instead of printing a number.
+    """
+    lin = linear_model(PRIOR)
+    growth = max(np.linalg.eigvals(lin.A).real)
+    assert growth > 0 and math.exp(growth * 1.0) * 2 * math.pi / 2048 > 0.1  # rad, one second
+    spec = spec_from_design(design(lin.A, lin.B, "lqr", Q=(15, 4, 0.5, 0.2), R=1), PRIOR,
+                            "quanser")
+    run = simulate(plant_for(PRIOR, "quanser"), ReferenceController(spec), SimOptions(duration=5.0))
+    run.to_csv(tmp_path / "run.csv")
+    result = identify([tmp_path / "run.csv"], PRIOR, tmp_path / "run.toml", holdout=0.2,
+                      figure=tmp_path / "v.png")
+    assert result.validation is None and result.figure_path is None
+    assert any("balancing run" in note and "not scored" in note for note in result.notes)
+    assert "NRMSE on the held-out samples" not in result.to_text()
+    assert not (tmp_path / "v.png").exists()

@@ -46,6 +46,12 @@ MEASURED = ("mr", "Lr", "mp", "Lp", "g")
 X0_WINDOW = 0.3
 #: Bartlett window of the standard errors (s).
 LAG_TIME = 0.2
+#: A held-out log whose pendulum is above the horizontal for more than this
+#: fraction of its samples is a balancing (closed-loop) run: the open-loop
+#: model is unstable about upright, so its free-run prediction diverges
+#: whatever the parameters (held-out NRMSE of 34 and 565 on a good fit of a
+#: simulated balance log), and it is not scored.
+UPRIGHT_SHARE = 0.5
 
 
 def _prior(prior_params):
@@ -105,6 +111,27 @@ def _validation(sweeper, prior, p_fit, delay, logs):
         scores[which] = {c: nrmse(measured[:, j], modelled[:, j])
                          for j, c in enumerate(("theta", "alpha"))}
     return scores, curves
+
+
+def upright_share(log):
+    """Fraction of ``log``'s samples with the pendulum above the horizontal (``cos alpha < 0``)."""
+    return float(np.mean(np.cos(log.alpha) < 0.0))
+
+
+def _scored(held):
+    """The held-out logs a free-run prediction can score, and a note for each one left out."""
+    kept, notes = [], []
+    for log in held:
+        share = upright_share(log)
+        if share > UPRIGHT_SHARE:
+            notes.append(f"held out {log.path}: the pendulum is above the horizontal for "
+                         f"{100 * share:.0f} % of it (a balancing run): the open-loop model is "
+                         "unstable there, so a free-run prediction diverges whatever the "
+                         "parameters; not scored (hold out a swing, or check the balance with "
+                         "qubegen simulate --params on the identified file)")
+        else:
+            kept.append(log)
+    return tuple(kept), tuple(notes)
 
 
 def _split(logs, validation, holdout, Ts, V_rail, trim):
@@ -187,8 +214,11 @@ def identify(log_paths, prior_params, out_path, *, candidates=CANDIDATES, varian
                    for n, i, s in zip(free.names, free.index, std))
     values = dict(zip(PARAMETER_NAMES, result.p.tolist()))
     params = prior.replace(**values)
-    validation_scores, curves = _validation(sweeper, prior, result.p, delay, held) if held \
+    scored, notes = _scored(held)
+    validation_scores, curves = _validation(sweeper, prior, result.p, delay, scored) if scored \
         else (None, ())
+    if figure and not curves and held:
+        figure, notes = None, notes + ("no validation figure: no held-out log was scored",)
     fixed = [(n, getattr(prior, n), reason) for n, reason in analysis.fixed]
     fixed += [(n, getattr(prior, n), "measured or known: not a candidate")
               for n in PARAMETER_NAMES if n not in candidates and n not in free.names]
@@ -201,7 +231,7 @@ def identify(log_paths, prior_params, out_path, *, candidates=CANDIDATES, varian
         validation=validation_scores, iterations=result.iterations, status=result.status,
         fit_seconds=result.seconds, seconds=0.0, residual_rms=tuple(float(v) for v in rms),
         singular_values=analysis.singular_values, directions=analysis.directions,
-        figure_path=str(figure) if figure else None)
+        figure_path=str(figure) if figure else None, notes=notes)
     write_parameter_file(out_path, params, out)
     if figure:
         validation_figure(figure, curves, validation_scores)

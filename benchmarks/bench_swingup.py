@@ -6,7 +6,9 @@ Quanser's tuned values (Dr = 1e-3, Dp = 5e-5) and the paper's (1.5e-3,
 caught, within 3 degrees of upright at 10 s, no fault, the arm within
 QUBE_ARM_LIMIT. Printed beside QuanserComponents.jl's published figures.
 
-Run from the repository root: ``python benchmarks/bench_swingup.py [--runs N]``.
+Run from the repository root: ``python benchmarks/bench_swingup.py [--runs N] [--seed S]``
+(the seed draws both the parameter sets and the noise sequence; the
+published numbers are for seeds 0, 1 and 2).
 """
 import argparse
 import os
@@ -37,17 +39,22 @@ def main():
     """Run the batch and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=1000, help="pendulums (default: 1000)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="draw of the parameter sets and of the noise (default: 0)")
     args = parser.parse_args()
+    if args.runs < 1 or args.seed < 0:
+        parser.error("--runs: expected an integer >= 1 and --seed an integer >= 0")
     params = load_parameters()
     lin = linear_model(params, "quanser", "upright")
     spec = spec_from_design(design(lin.A, lin.B, "lqr"), params, "quanser")
-    options = SimOptions(x0=HANGING, step_size=0.0, seed=0)
-    sets = parameter_sets(params, args.runs, seed=0)
+    options = SimOptions(x0=HANGING, step_size=0.0, seed=args.seed)
+    sets = parameter_sets(params, args.runs, seed=args.seed)
     start = time.perf_counter()
     batch = sil.simulate_batch("quanser", spec, options, sets)
     seconds = time.perf_counter() - start
     s = swingup_statistics(batch, spec.supervisor.arm_limit)
-    print(f"whole controller from hanging, {s['runs']} runs in the C batch, {seconds:.1f} s "
+    print(f"whole controller from hanging, {s['runs']} runs in the C batch (seed {args.seed}), "
+          f"{seconds:.1f} s "
           f"({platform.machine()}, {os.cpu_count()} cores)")
     print(f"{'':28} {'success':>8} {'catch median':>13} {'p90':>7} {'max':>7} "
           f"{'peak |V|':>9} {'peak |theta|':>13}")

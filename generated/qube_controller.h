@@ -13,7 +13,7 @@
  *   method: lqr (K rounded to 12 significant digits)
  *   Q: diag(15.0, 4.0, 0.5, 0.2)
  *   R: 1.0
- *   swing-up law: qubegen.controller.swingup: arm-speed energy pumping on a predicted state, kick from rest, arm speed servo by partial feedback linearisation
+ *   swing-up law: qubegen.controller.swingup: arm-speed energy pumping on a predicted state, kick from rest, braking curve at the soft arm limit, arm speed servo by partial feedback linearisation
  *
  * Design values (double precision, as designed):
  *   K       = [-3.87298334621, 43.6303157529, -2.12750048924, 3.16027417501]
@@ -26,14 +26,15 @@
  * Real type: double
  *
  * SHA-256 of the specification (canonical JSON, sorted keys):
- *   4b988aef6c3ddaf85382fd8bbe621c049aae53ae4fa2b2f8be0301e4b9aece5c
+ *   1540a5ce627c254910fdd8673b6fd9f0fbacc8e22b6063dd4c31df1232bb18e4
  *
  * Supervisor and swing-up (SI units; the law's constants derived from the
  * parameter set above):
- *   swing-up law     = qubegen.controller.swingup: arm-speed energy pumping on a predicted state, kick from rest, arm speed servo by partial feedback linearisation
+ *   swing-up law     = qubegen.controller.swingup: arm-speed energy pumping on a predicted state, kick from rest, braking curve at the soft arm limit, arm speed servo by partial feedback linearisation
  *   QUBE_SWINGUP_V_MAX = 10.0 V
- *   catch window     = QUBE_WINDOW, fall window = 0.5235987755982988 rad
- *   QUBE_ARM_LIMIT   = 2.0 rad; the law's soft limit 1.728 rad
+ *   catch window     = 0.29670597283903605 rad from swing-up (QUBE_WINDOW from init),
+ *   fall window      = 0.5235987755982988 rad
+ *   QUBE_ARM_LIMIT   = 2.0 rad; the law's soft limit 1.5 rad
  *   catch_rate       = 0.5 rad/s
  *   QUBE_STALL_V     = 5.0 V, QUBE_STALL_SPEED = 0.5 rad/s,
  *   QUBE_STALL_TIME  = 3.0 s (3000 samples)
@@ -46,20 +47,22 @@
  *   QUBE_MODE_SWINGING  the swing-up law drives the motor (status
  *                       QUBE_CTRL_SWINGING): energy pumping through the arm
  *                       speed, a kick from rest, capped at
- *                       +-QUBE_SWINGUP_V_MAX, steered back beyond
- *                       |theta| > QUBE_SOFT_ARM_LIMIT; the law counts its
+ *                       +-QUBE_SWINGUP_V_MAX, the arm stopped at
+ *                       |theta| = QUBE_SOFT_ARM_LIMIT by a braking curve
+ *                       on its speed; the law counts its
  *                       samples in swing_count (0 on entering swing-up).
  *   QUBE_MODE_BALANCING the LQR below (status QUBE_CTRL_BALANCING).
  *   A latched fault: 0 V, status exactly QUBE_CTRL_FAULT, until
  *                       qube_ctrl_init(); qube_ctrl_fault() says which.
- *   From NONE or SWINGING, |wrap(alpha - pi)| <= QUBE_WINDOW (the catch
- *   window) is BALANCING, else SWINGING; from BALANCING only
+ *   From SWINGING, |wrap(alpha - pi)| <= QUBE_CATCH_WINDOW (the catch) is
+ *   BALANCING; from NONE, |wrap(alpha - pi)| <= QUBE_WINDOW is BALANCING;
+ *   otherwise SWINGING; from BALANCING only
  *   |wrap(alpha - pi)| > QUBE_FALL_WINDOW goes back to SWINGING (a push).
  *   The velocity filters run in every mode, so the first balance sample
  *   uses settled estimates; a catch from SWINGING also sets the arm offset
  *   to theta - theta_ref (the arm error starts at exactly 0), which then
- *   moves to 0 by QUBE_CATCH_STEP per sample. A start inside the catch
- *   window (from NONE) keeps the offset 0: from upright this controller is
+ *   moves to 0 by QUBE_CATCH_STEP per sample. A start inside QUBE_WINDOW
+ *   (from NONE) keeps the offset 0: from upright this controller is
  *   the balance-only controller, bit for bit.
  *
  * Faults (checked in every mode; the first one latches):
@@ -119,7 +122,7 @@ extern "C" {
 
 typedef double qube_real_t;
 
-#define QUBE_SPEC_SHA256 "4b988aef6c3ddaf85382fd8bbe621c049aae53ae4fa2b2f8be0301e4b9aece5c"
+#define QUBE_SPEC_SHA256 "1540a5ce627c254910fdd8673b6fd9f0fbacc8e22b6063dd4c31df1232bb18e4"
 
 /* Sample time, s. */
 #define QUBE_TS (0.001)
@@ -152,6 +155,10 @@ typedef double qube_real_t;
 #define QUBE_K_ALPHA_DOT (3.16027417501) /* V s/rad */
 /* Swing-up voltage cap, V: the supervisor's cap, never above QUBE_V_MAX. */
 #define QUBE_SWINGUP_V_MAX (10.0)
+/* Swinging up, caught within |wrap(alpha - pi)| <= QUBE_CATCH_WINDOW, rad (inside
+ * QUBE_WINDOW: a pendulum arriving fast goes on nearer upright before the LQR
+ * takes it; from init a start within QUBE_WINDOW balances at once). */
+#define QUBE_CATCH_WINDOW (0.29670597283903605)
 /* Back to swing-up beyond |wrap(alpha - pi)| > QUBE_FALL_WINDOW, rad. */
 #define QUBE_FALL_WINDOW (0.5235987755982988)
 /* |theta| beyond it latches QUBE_FAULT_ARM_LIMIT, rad. */
@@ -171,7 +178,7 @@ typedef double qube_real_t;
 #define QUBE_STALL_SAMPLES 3000u
 /* Consecutive bad samples that latch QUBE_FAULT_SENSOR (0.1 s). */
 #define QUBE_SENSOR_SAMPLES 100u
-/* Constants of the swing-up law (qubegen.controller.swingup: arm-speed energy pumping on a predicted state, kick from rest, arm speed servo by partial feedback linearisation). */
+/* Constants of the swing-up law (qubegen.controller.swingup: arm-speed energy pumping on a predicted state, kick from rest, braking curve at the soft arm limit, arm speed servo by partial feedback linearisation). */
 #define QUBE_LAW_V_MAX (10.0) /* the law's voltage cap, V */
 #define QUBE_LAW_J (0.0001352) /* pendulum inertia about its pivot, Jp + mp Lp^2/4, kg m^2 */
 #define QUBE_LAW_MGL (0.0153036) /* mp g Lp/2, N m */
@@ -180,34 +187,35 @@ typedef double qube_real_t;
 #define QUBE_LAW_KAPPA (0.980769230769231) /* m_c/J */
 #define QUBE_LAW_W0_SQ (113.1923076923077) /* hanging frequency squared mgl/J, 1/s^2 */
 #define QUBE_LAW_HALF_J (6.76e-05) /* J/2, kg m^2 */
-#define QUBE_LAW_LAM (0.788) /* energy mix: 0 arm frame, 1 momentum */
+#define QUBE_LAW_LAM (1.0) /* energy mix: 0 arm frame, 1 momentum */
 #define QUBE_LAW_E_KICK (0.000306072) /* kick from rest while E below it, J */
-#define QUBE_LAW_MARGIN_HALF (0.537) /* half the energy margin at the bottom */
-#define QUBE_LAW_MARGIN_RAMP (0.30000000000000004) /* margin_ramp */
+#define QUBE_LAW_MARGIN_HALF (0.6220255156788396) /* half the energy margin at the bottom (damping loss and a constant) */
+#define QUBE_LAW_MARGIN_RAMP (0.374) /* margin_ramp */
 #define QUBE_LAW_INV_BAND (1107.5271532432162) /* energy gain slope, 1/J */
-#define QUBE_LAW_T_LEAD (0.05804665935672516) /* prediction time of B, s */
-#define QUBE_LAW_HALF_LEAD_SQ (0.0016847073312378441) /* t_lead^2/2, s^2 */
-#define QUBE_LAW_DP_PUMP (0.0002657884615384616) /* damping weight of B, N m s/rad */
+#define QUBE_LAW_T_LEAD (0.05881653095626424) /* prediction time of B, s */
+#define QUBE_LAW_HALF_LEAD_SQ (0.0017296921568645948) /* t_lead^2/2, s^2 */
+#define QUBE_LAW_DP_PUMP (0.00027412500000000006) /* damping weight of B, N m s/rad */
 #define QUBE_LAW_INV_B0 (5085.905262910022) /* 1/B0, width of the relay's linear zone, 1/(N m s) */
-#define QUBE_LAW_W (8.596491228070176) /* arm speed amplitude of the pump, rad/s */
+#define QUBE_LAW_W (8.596463387302407) /* arm speed amplitude of the pump, rad/s */
 #define QUBE_LAW_W_GROW (0.3) /* growth of W as the centring relaxes */
-#define QUBE_LAW_W_MAX (21.315789473684212) /* arm speed reference limit, rad/s */
+#define QUBE_LAW_W_MAX (19.937837113619693) /* arm speed reference limit, rad/s */
 #define QUBE_LAW_K_CENTER (6.335636073191316) /* arm centring rate, 1/s */
 #define QUBE_LAW_R_MIN (0.2) /* smallest centring factor */
-#define QUBE_LAW_RELAX_PER_SAMPLE (0.0003333333333333333) /* centring relaxation per swing-up sample */
-#define QUBE_LAW_N_RELAX (3000.0) /* swing-up samples to full relaxation */
-#define QUBE_LAW_THETA_SOFT (1.728) /* soft arm limit of the law, rad */
-#define QUBE_LAW_K_SOFT (6.915471784339808) /* soft arm limit gain, 1/s */
-#define QUBE_LAW_INV_TAU (103.51966873706004) /* 1/tau of the arm speed servo, 1/s */
+#define QUBE_LAW_RELAX_PER_SAMPLE (0.00033003300330033004) /* centring relaxation per swing-up sample */
+#define QUBE_LAW_N_RELAX (3030.0) /* swing-up samples to full relaxation */
+#define QUBE_LAW_THETA_SOFT (1.5) /* soft arm limit of the law: the braking curve stops the arm there, rad */
+#define QUBE_LAW_K_SOFT (6.585656976163602) /* slope of the braking curve, 1/s */
+#define QUBE_LAW_INV_TAU (89.126559714795) /* 1/tau of the arm speed servo, 1/s */
 #define QUBE_LAW_J_A (0.00023059791666666673) /* arm inertia with the pendulum at its tip, Jr + mp Lr^2, kg m^2 */
 #define QUBE_LAW_C_S (0.00010140000000000001) /* mp Lp^2/4, kg m^2 */
 #define QUBE_LAW_DR (0.0015) /* arm viscous damping, N m s/rad */
 #define QUBE_LAW_DP (0.0005) /* pendulum viscous damping, N m s/rad */
 #define QUBE_LAW_RM_KT (200.0) /* Rm/kt, V/(N m) */
 #define QUBE_LAW_KM (0.042) /* back-EMF constant, V s/rad */
-#define QUBE_LAW_CATCH_ENTER (0.3490658503988659) /* the law's proposed catch window, rad (the controller uses QUBE_WINDOW) */
+#define QUBE_LAW_CATCH_ENTER (0.29670597283903605) /* the law's proposed catch window, rad (the controller uses QUBE_CATCH_WINDOW) */
 #define QUBE_LAW_CATCH_EXIT (0.5235987755982988) /* the law's proposed fall window, rad (the controller uses QUBE_FALL_WINDOW) */
 #define QUBE_LAW_ARM_LIMIT (2.0) /* the law's proposed arm limit, rad (the controller uses QUBE_ARM_LIMIT) */
+#define QUBE_LAW_K_UP (0.29823529411764704) /* pump slowed above horizontal by 1 + k_up cos(alpha) */
 
 /* Modes (the mode field of qube_ctrl_t). */
 #define QUBE_MODE_NONE 0u      /* after qube_ctrl_init(), before a good sample */

@@ -9,7 +9,7 @@ output writes) and ``qubegen.png`` (figures as deterministic PNG); ``pipeline.py
 ``qubegen.data``        shipped data: parameter sets (TOML) and the paper's printed numbers; imports nothing
 ``qubegen.model``       parameters, the generated equations, linear and CasADi models, python-control export
 ``qubegen.analysis``    controllability, observability, G(s), Smith-McMillan form, zeros
-``qubegen.design``      the gain: Ackermann, LQR and discrete LQR through CasADi, their checks and dK/dQ
+``qubegen.design``      the gain: Ackermann, LQR, discrete LQR and LQI (integral action) through CasADi, their checks and dK/dQ
 ``qubegen.controller``  ControllerSpec (what the C is) and the Python reference controller
 ``qubegen.codegen``     number formatting, Jinja2 rendering of the C, cffi builds and their cache
 ``qubegen.sim``         the 1 kHz sampled-data loop, the compiled plant, the whole loop in C (SIL), metrics

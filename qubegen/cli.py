@@ -69,6 +69,10 @@ def _simulate_flags(p):
     p.add_argument("--encoder-loss", type=float, metavar="T",
                    help="both encoders read NaN from T s")
     p.add_argument("--push", metavar="T,DALPHA", help="push the pendulum: DALPHA rad/s at T s")
+    p.add_argument("--arm-torque", type=float, default=0.0, metavar="NM",
+                   help="a constant disturbance torque on the arm, N m (default: 0)")
+    p.add_argument("--coulomb-arm", type=float, default=None, metavar="NM",
+                   help="the arm's Coulomb friction torque Cr, N m (default: the parameter set's)")
 
 
 def _codegen_flags(p):
@@ -170,7 +174,7 @@ SUBCOMMANDS = (
     ("model", "linear model A, B, C and open-loop poles", None, _model_flags, cmd_model),
     ("analyze", "controllability, G(s), Smith-McMillan form, poles, zeros", None, _add_params,
      cmd_analyze),
-    ("design", "state-feedback gain K by LQR, Ackermann or discrete LQR", None, _design_flags,
+    ("design", "state-feedback gain K by LQR, Ackermann, discrete LQR or LQI", None, _design_flags,
      cmd_design),
     ("simulate", "fixed-step closed loop with filters, noise, quantization",
      "Simulate the closed loop" + _EXIT_1.format("of the paper's Section 5 "), _simulate_flags,
@@ -213,9 +217,12 @@ def build_parser():
 
 
 def _add_design(p):
-    p.add_argument("--method", choices=("lqr", "acker", "dlqr"), default="lqr",
-                   help="design method (default: lqr with the paper's weights (31))")
-    p.add_argument("--Q", metavar="q1,q2,q3,q4", help="diagonal of Q (default: 15,4,0.5,0.2)")
+    p.add_argument("--method", choices=("lqr", "acker", "dlqr", "lqi"), default="lqr",
+                   help="design method (default: lqr with the paper's weights (31)); lqi: LQR "
+                        "with integral action on the arm error")
+    p.add_argument("--Q", metavar="q1,q2,q3,q4",
+                   help="diagonal of Q (default: 15,4,0.5,0.2); with lqi a fifth entry weighs "
+                        "the integral z (default: 10)")
     p.add_argument("--R", metavar="r", help="input weight R (default: 1)")
     p.add_argument("--poles", metavar="p1,p2,...",
                    help="poles for acker, e.g. -5,-8.8+5j,-8.8-5j,-10 (the default, eq (28))")
@@ -223,7 +230,8 @@ def _add_design(p):
 
 #: Options whose values may start with '-' (negative numbers): `--poles -5,...`
 #: is read as `--poles=-5,...` rather than as an unknown option.
-_VALUE_OPTIONS = ("--poles", "--Q", "--R", "--K", "--step", "--push")
+_VALUE_OPTIONS = ("--poles", "--Q", "--R", "--K", "--step", "--push", "--arm-torque",
+                  "--coulomb-arm")
 
 
 def _join_values(argv):

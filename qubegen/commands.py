@@ -108,6 +108,8 @@ def design_json(d, variant):
         data["Ts"] = d.Ts
     if d.method == "acker":
         data["pole_error"], data["note"] = d.pole_error, d.note or None
+    if d.K_i is not None:
+        data["K_i"], data["integral_feed"] = d.K_i, d.integral_feed
     return data
 
 
@@ -122,10 +124,14 @@ def cmd_design(args):
         return 0
     print(f"{d.method} design, variant {lin.variant}, parameters {params.name}; u = -K (x - x_r)")
     if d.Q is not None:
-        print("Q = diag(" + ", ".join(f"{d.Q[i][i]:g}" for i in range(4)) + f"), R = {d.R[0][0]:g}")
+        print("Q = diag(" + ", ".join(f"{d.Q[i][i]:g}" for i in range(len(d.Q)))
+              + f"), R = {d.R[0][0]:g}")
     if d.poles is not None:
         print("requested poles: " + ", ".join(format_complex(z) for z in d.poles))
     print("K = [" + ", ".join(f"{k:.6g}" for k in d.K) + "]")
+    if d.K_i is not None:
+        print(f"K_i = {d.K_i:.6g} V/(rad s) on z = integral of (theta - theta_r): "
+              f"u = -K (x - x_r) - K_i z; reference feed into z {d.integral_feed:.6g} s")
     if d.note:
         print(f"note: {d.note}")
     stable = all((abs(z) < 1) if d.method == "dlqr" else (z.real < 0) for z in d.closed_loop_poles)
@@ -149,7 +155,8 @@ def cmd_simulate(args):
         args.step = 0.0 if args.start == "hanging" else math.pi / 2
     options = SimOptions(duration=args.duration, step_size=args.step, noise=args.noise,
                          quantize=args.quantize, seed=args.seed, **_plant_options(args))
-    plant = plant_for(params, lin.variant, lin if args.linear else None)
+    plant = plant_for(_plant_parameters(args, params), lin.variant, lin if args.linear else None,
+                      arm_torque=_torque(args.arm_torque, "--arm-torque"))
     result = closed_loop(plant, spec, options)
     if args.start == "hanging":
         return _report_swingup(args, params, lin, spec, result)
@@ -170,6 +177,7 @@ def cmd_simulate(args):
     if args.json:
         print(json.dumps({"metrics": metrics.to_dict(), "requirements": requirements,
                           "variant": lin.variant, "linear": linear, "K": list(spec.K),
+                          "K_i": spec.K_i, "arm_torque": args.arm_torque,
                           "diverged_at": result.diverged_at, "pass": passed}, indent=2),
               file=out)
         return 0 if passed else 1
@@ -207,6 +215,25 @@ def _report_swingup(args, params, lin, spec, result):
     return 0 if catch.success else 1
 
 
+def _torque(value, flag, low=-math.inf):
+    """A torque flag's value in N m, finite and at least ``low``."""
+    if not (math.isfinite(value) and value >= low):
+        bound = "a finite torque" if low == -math.inf else f"a finite torque >= {low:g}"
+        raise QubegenError(f"{flag}: expected {bound} in N m, got {value!r}")
+    return value
+
+
+def _plant_parameters(args, params):
+    """The simulated plant's parameters: ``params`` with ``--coulomb-arm`` as Cr, if given.
+
+    Only the plant changes: the design and the controller's provenance keep
+    the parameter set (the linear models have no Coulomb friction anyway).
+    """
+    if args.coulomb_arm is None:
+        return params
+    return params.replace(Cr=_torque(args.coulomb_arm, "--coulomb-arm", low=0.0))
+
+
 def _plant_options(args):
     """The start and the injected plant faults of ``simulate`` as SimOptions fields."""
     import math
@@ -233,8 +260,12 @@ def _print_run(out, args, params, lin, spec, linear, result, metrics, requiremen
     """The text of ``qubegen simulate`` (units on every line)."""
     from qubegen.report.markdown import METRIC_UNITS, requirement_text
     plant = "linear" if linear else "nonlinear"
+    integral = "" if spec.K_i is None else f", K_i = {spec.K_i:.6g} V/(rad s)"
     print(f"closed loop: {plant} {lin.variant} plant, parameters {params.name}, "
-          f"K = [{', '.join(f'{k:.6g}' for k in spec.K)}] (V/rad, V s/rad)", file=out)
+          f"K = [{', '.join(f'{k:.6g}' for k in spec.K)}] (V/rad, V s/rad){integral}", file=out)
+    if args.arm_torque or args.coulomb_arm is not None:
+        print(f"disturbance on the arm: constant torque {args.arm_torque:g} N m, Coulomb "
+              f"friction Cr = {_plant_parameters(args, params).Cr:g} N m", file=out)
     print(f"step of theta_r: {args.step:g} rad at t = 1 s, {args.duration:g} s at 1 kHz, "
           f"noise {'on' if args.noise else 'off'}, quantization {'on' if args.quantize else 'off'}",
           file=out)

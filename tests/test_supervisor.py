@@ -68,7 +68,7 @@ def test_the_default_is_the_whole_controller_and_balance_only_keeps_its_hash():
 @pytest.mark.parametrize("change", [
     {"fall_window": math.radians(31.0)}, {"arm_limit": 1.9}, {"catch_rate": 0.4},
     {"stall_voltage": 4.0}, {"stall_speed": 0.4}, {"stall_time": 2.0},
-    {"sensor_timeout": 0.2}, {"swingup_v_max": 9.0}])
+    {"sensor_timeout": 0.2}, {"swingup_v_max": 9.0}, {"catch_window": math.radians(12.0)}])
 def test_every_supervisor_field_enters_the_hash(change):
     other = replace(WHOLE, supervisor=replace(SUP, **change))
     assert spec_sha256(other) != spec_sha256(WHOLE)
@@ -83,6 +83,9 @@ def test_the_law_enters_the_hash():
     ({"fall_window": math.radians(19.0)}, r"^supervisor\.fall_window: expected at least the "
                                           r"catch window"),
     ({"fall_window": 4.0}, r"^fall_window: expected at most pi rad"),
+    ({"catch_window": math.radians(21.0)}, r"^supervisor\.catch_window: expected at most the "
+                                           r"balance window"),
+    ({"catch_window": 0.0}, r"^catch_window: expected a number > 0"),
     ({"arm_limit": 1.5}, r"^arm_limit: expected more than the swing-up's soft arm limit"),
     ({"arm_limit": math.inf}, r"^arm_limit: expected a finite real number"),
     ({"stall_speed": -1.0}, r"^stall_speed: expected a number >= 0"),
@@ -133,27 +136,42 @@ def test_the_kick_from_rest_drives_the_motor():
 
 
 def test_catch_fall_and_hysteresis():
+    catch = math.degrees(SUP.catch_window)
+    assert catch == math.degrees(SUP.swingup.catch_enter) < 20.0  # the law's, inside the window
     controller = ReferenceController(WHOLE)
     modes = []
-    for degrees in (180.0, 25.0, 20.5, 19.9, 25.0, 29.9, 30.1, 25.0, 19.99):
+    for degrees in (180.0, 25.0, 19.9, catch + 0.01, catch - 0.01, 25.0, 29.9, 30.1, 25.0,
+                    19.9, catch - 0.01):
         controller.step(0.0, tilt(degrees), 0.0)
         modes.append(controller._supervisor.mode)
     S, B = MODE_SWINGING, MODE_BALANCING
-    # catch within 20 degrees, fall only beyond 30
-    assert modes == [S, S, S, B, B, B, S, S, B]
+    # caught only within the catch window, fall only beyond 30
+    assert modes == [S, S, S, S, B, B, B, S, S, S, B]
+
+
+def test_an_upright_start_balances_in_the_whole_balance_window():
+    """From no mode (init), a start within the 20 degree window balances at once."""
+    for degrees in (19.9, -19.9):
+        controller = ReferenceController(WHOLE)
+        controller.step(0.0, tilt(degrees), 0.0)
+        assert controller._supervisor.mode == MODE_BALANCING
+    controller = ReferenceController(WHOLE)
+    controller.step(0.0, tilt(20.1), 0.0)
+    assert controller._supervisor.mode == MODE_SWINGING
 
 
 def test_the_catch_starts_the_arm_error_at_zero_and_ramps_the_offset():
     controller = ReferenceController(WHOLE)
+    inside = math.degrees(SUP.catch_window) - 1.0
     steps(controller, [(0.8, tilt(25.0), 0.0)] * 50)  # swinging, the filters settled
-    controller.step(0.8, tilt(19.0), 0.0)  # caught
+    controller.step(0.8, tilt(inside), 0.0)  # caught
     sup = controller._supervisor
     assert sup.mode == MODE_BALANCING
     step = SUP.catch_rate * WHOLE.Ts
     assert sup._offset == pytest.approx(0.8 - step, abs=1e-15)
     n = math.ceil(0.8 / step)
     for _ in range(n):
-        controller.step(0.8, tilt(19.0), 0.0)
+        controller.step(0.8, tilt(inside), 0.0)
     assert sup._offset == 0.0
 
 
@@ -272,11 +290,12 @@ def test_the_header_documents_every_mode_bit_and_constant(real):
                  "QUBE_SWINGUP_V_MAX (", "QUBE_ARM_LIMIT (", "QUBE_FALL_WINDOW (",
                  "QUBE_STALL_V (", "QUBE_STALL_SPEED (", "QUBE_STALL_TIME (",
                  "QUBE_CATCH_STEP (", "QUBE_SOFT_ARM_LIMIT QUBE_LAW_THETA_SOFT",
+                 "QUBE_CATCH_WINDOW (",
                  "unsigned qube_ctrl_fault(const qube_ctrl_t c);",
                  "What this controller does not do", "the balance-only controller, bit for bit",
                  "qube_ctrl_init() clears"):
         assert name in text, name
-    for field in ("W", "E_kick", "inv_tau", "n_relax"):
+    for field in ("W", "E_kick", "inv_tau", "n_relax", "k_up"):
         assert f"#define QUBE_LAW_{field.upper()} (" in header
     assert "QUBE_CTRL_OUT_OF_WINDOW 2u" in header  # defined, never set
 

@@ -116,25 +116,56 @@ def test_kick_from_rest_is_deterministic_and_nonzero():
     assert su.swingup_voltage(SPEC, 0.0, 0.0, 0.0, 0.0, 0.0) == V
 
 
-def test_voltage_is_capped_and_the_soft_limit_turns_the_arm_back():
+def test_voltage_is_capped_and_the_braking_curve_turns_the_arm_back():
     for _ in range(200):
         x = RNG.uniform([-3, -7, -30, -40], [3, 7, 30, 40])
         assert abs(su.swingup_voltage(SPEC, *x, RNG.uniform(0, 5000))) <= SPEC.V_max
-    # beyond the soft limit the reference drops by k_soft per rad on top of the centring
-    # (the pendulum nearly at rest on the side that makes the relay push outwards)
+    # the pendulum nearly at rest on the side that makes the relay push outwards: inside
+    # the braking curve the reference is the relay less the centring; near the soft limit
+    # it is the curve k_soft (theta_soft - |theta|), which stops the arm at theta_soft
+    # (an arm moving at r covers r / k_soft more: it stops there, exponentially)
     for sign in (1.0, -1.0):
         alpha = -0.05 * sign
-        at = su.arm_speed_reference(SPEC, sign * SPEC.theta_soft, alpha, 0.0, 0.0, 1.0)
-        past = su.arm_speed_reference(SPEC, sign * (SPEC.theta_soft + 0.1), alpha, 0.0, 0.0, 1.0)
-        assert at * sign == pytest.approx(SPEC.W - SPEC.k_center * SPEC.theta_soft, rel=1e-12)
-        assert (at - past) * sign == pytest.approx(0.1 * (SPEC.k_center + SPEC.k_soft), rel=1e-9)
+        inside = su.arm_speed_reference(SPEC, 0.0, alpha, 0.0, 0.0, 1.0)
+        assert inside * sign == SPEC.W
+        for theta in (SPEC.theta_soft - 0.3, SPEC.theta_soft, SPEC.theta_soft + 0.1):
+            r = su.arm_speed_reference(SPEC, sign * theta, alpha, 0.0, 0.0, 1.0)
+            relay = SPEC.W - SPEC.k_center * theta
+            assert r * sign == pytest.approx(min(relay, SPEC.k_soft * (SPEC.theta_soft - theta)),
+                                             rel=1e-12, abs=1e-12)
+        assert su.arm_speed_reference(SPEC, sign * (SPEC.theta_soft + 0.1), alpha, 0.0, 0.0,
+                                      1.0) * sign < 0.0
+    # whatever the pendulum does, the reference never points out beyond the curve
+    for _ in range(500):
+        theta, alpha = RNG.uniform(-2.5, 2.5), RNG.uniform(-7, 7)
+        theta_dot, alpha_dot = RNG.uniform(-20, 20), RNG.uniform(-30, 30)
+        r = su.arm_speed_reference(SPEC, theta, alpha, theta_dot, alpha_dot, RNG.uniform(0.2, 1))
+        assert r <= max(SPEC.k_soft * (SPEC.theta_soft - theta), -SPEC.W_max) + 1e-12
+        assert r >= min(-SPEC.k_soft * (SPEC.theta_soft + theta), SPEC.W_max) - 1e-12
+
+
+def test_pump_is_slowed_above_horizontal_by_k_up():
+    # the same state but the energy gain and the relay saturated: above horizontal the
+    # reference is scaled by 1 + k_up cos(alpha), below it is not
+    assert 0.0 < SPEC.k_up < 1.0
+    for alpha in (2.2, 2.6, 0.5, 1.2):
+        spec0 = dataclasses.replace(SPEC, k_up=0.0, k_center=0.0)
+        spec1 = dataclasses.replace(SPEC, k_center=0.0)
+        r0 = su.arm_speed_reference(spec0, 0.0, alpha, 0.0, 1.0, 1.0)
+        r1 = su.arm_speed_reference(spec1, 0.0, alpha, 0.0, 1.0, 1.0)
+        scale = 1.0 + SPEC.k_up * math.cos(alpha) if math.cos(alpha) < 0.0 else 1.0
+        assert r1 == pytest.approx(r0 * scale, rel=1e-12)
+        assert abs(r0) > 0.1 * SPEC.W
 
 
 def test_modes_have_hysteresis_and_the_count_saturates():
     up = math.pi
     assert su.next_mode(SPEC, su.SWING_UP, 0.0) == su.SWING_UP
-    assert su.next_mode(SPEC, su.SWING_UP, up + math.radians(19.9)) == su.BALANCE
-    assert su.next_mode(SPEC, su.SWING_UP, -up - math.radians(19.9)) == su.BALANCE
+    enter = math.degrees(SPEC.catch_enter)
+    assert 10.0 <= enter <= 20.0  # inside the paper's 20 degree window
+    assert su.next_mode(SPEC, su.SWING_UP, up + math.radians(enter - 0.1)) == su.BALANCE
+    assert su.next_mode(SPEC, su.SWING_UP, -up - math.radians(enter - 0.1)) == su.BALANCE
+    assert su.next_mode(SPEC, su.SWING_UP, up + math.radians(enter + 0.1)) == su.SWING_UP
     assert su.next_mode(SPEC, su.SWING_UP, up + math.radians(25)) == su.SWING_UP
     assert su.next_mode(SPEC, su.BALANCE, up + math.radians(25)) == su.BALANCE
     assert su.next_mode(SPEC, su.BALANCE, up + math.radians(31)) == su.SWING_UP
@@ -205,9 +236,50 @@ def test_the_kick_starts_the_pendulum_hanging_motionless():
 def test_closed_loop_from_hanging_catches_and_balances(damping):
     plant = P.replace(Dr=damping[0], Dp=damping[1])
     ctrl, res = _run(6.0, params=plant)
-    assert 0 <= ctrl.catch_k <= 4000, "reached the catch window within 4 s"
+    # the paper's damping, the heaviest of the study, is caught after 4.0 s (median of 50
+    # noise seeds), once the centring has relaxed; Quanser's in under 1 s
+    assert 0 <= ctrl.catch_k <= 5000, "reached the catch window within 5 s"
     assert ctrl.mode == su.BALANCE
     assert abs(su.wrap_angle(res.x[-1, 1] - math.pi)) < math.radians(3.0)
     assert np.max(np.abs(res.x[:, 0])) < su.ARM_LIMIT
     swing = (res.flags & 16) != 0
     assert np.max(np.abs(res.u[swing])) <= SPEC.V_max
+
+
+def test_the_margin_pays_the_damping_loss_of_a_free_swing_to_the_top():
+    """L = 2 Dp / (J w0): the energy a damped pendulum (arm held) loses from the bottom
+    to its turning point near upright, over E_up, against an ODE solution (SciPy)."""
+    from scipy.integrate import solve_ivp
+
+    light = P.replace(Dp=5e-5)
+    no_damping = su.swingup_spec(light.replace(Dp=0.0))
+    spec = su.swingup_spec(light)
+    loss = 2.0 * (spec.margin_half - no_damping.margin_half) / su._MARGIN
+    J, mgl = spec.J, spec.mgl
+    a_dot0 = 2.0 * math.sqrt(spec.w0_sq)  # E_up at the bottom
+
+    def f(t, x):
+        return [x[1], (-mgl * math.sin(x[0]) - light.Dp * x[1]) / J]
+
+    def turning(t, x):
+        return x[1]
+    turning.terminal = True
+    sol = solve_ivp(f, (0.0, 5.0), [0.0, a_dot0], events=turning, rtol=1e-10, atol=1e-12)
+    alpha_peak = sol.y_events[0][0][0]
+    lost = spec.E_up - mgl * (1.0 - math.cos(alpha_peak))
+    assert lost / spec.E_up == pytest.approx(loss, rel=0.1)  # first order in Dp
+
+
+def test_the_pump_scales_with_the_pendulum_and_k_up_with_its_geometry():
+    """W / w0 (the arm's swing) is the same for every set; k_up grows with Lp / (2 Lr)."""
+    sets = {name: su.swingup_spec(load_parameters(name))
+            for name in ("qube_servo2", "qube_servo3", "long_pendulum")}
+    ratios = [s.W / math.sqrt(s.w0_sq) for s in sets.values()]
+    assert max(ratios) == pytest.approx(min(ratios), rel=1e-12)
+    for name, spec in sets.items():  # c_s / m_c is Lp / (2 Lr) for a rod
+        params = load_parameters(name)
+        assert spec.c_s / spec.m_c == pytest.approx(params.Lp / (2 * params.Lr), rel=1e-12)
+    assert 0.0 < sets["qube_servo3"].k_up < sets["qube_servo2"].k_up < 0.5  # Lp 12.9 vs 13 cm
+    assert sets["long_pendulum"].k_up == 1.0  # 24 cm on the same arm: no pumping near upright
+    # a lightly damped set asks for less margin than a heavily damped one
+    assert sets["qube_servo3"].margin_half < sets["qube_servo2"].margin_half

@@ -310,8 +310,18 @@ def test_monte_carlo_from_hanging_in_the_c_batch(build_dir, capsys):
     assert (batch.fault[row] != 0) == (run.flags[-1] == FLAG_FAULT)
 
 
+@pytest.mark.parametrize("push", [10.0, -10.0])
+def test_a_10_rad_s_push_is_recaught_inside_the_arm_limit(plant, push):
+    """The braking curve stops the arm at theta_soft while the pendulum swings back up."""
+    controller = ReferenceController(SPEC)
+    result = simulate(plant, controller, dataclasses.replace(FAULTY["push"], push=(1.0, push)))
+    assert controller.fault == 0 and result.flags[-1] & FLAG_BALANCING
+    assert np.max(np.abs(result.x[:, 0])) < SUP.arm_limit
+    assert deviation_deg(result.x[-1, 1]) < 3.0
+
+
 def test_a_harder_push_latches_the_arm_limit_instead_of_hitting_the_cable(plant):
-    options = dataclasses.replace(FAULTY["push"], push=(1.0, 10.0))
+    options = dataclasses.replace(FAULTY["push"], push=(1.0, 14.0))
     controller = ReferenceController(SPEC)
     result = simulate(plant, controller, options)
     assert controller.fault == FAULT_ARM_LIMIT
@@ -319,3 +329,20 @@ def test_a_harder_push_latches_the_arm_limit_instead_of_hitting_the_cable(plant)
     # independently: the first sample whose measured arm angle is beyond the limit
     beyond = int(np.argmax(np.abs(result.y[:, 0]) > SUP.arm_limit))
     assert first == beyond and np.all(result.u[first:] == 0.0)
+
+
+@pytest.mark.parametrize("name", ["long_pendulum", "qube_servo3"])
+def test_the_other_shipped_sets_swing_up_and_the_c_equals_the_reference(name, build_dir):
+    """Each set's own whole controller (the law's constants derived from it), from hanging."""
+    params = load_parameters(name)
+    lin = linear_model(params, "quanser")
+    spec = spec_from_design(design(lin.A, lin.B, "lqr"), params, "quanser")
+    plant = plant_for(params, "quanser")
+    controller = ReferenceController(spec)
+    result = simulate(plant, controller, FROM_HANGING)
+    assert catch_time(result) is not None and controller.fault == 0
+    assert result.flags[-1] & FLAG_BALANCING and deviation_deg(result.x[-1, 1]) < 3.0
+    assert np.max(np.abs(result.x[:, 0])) < spec.supervisor.arm_limit
+    c_run = simulate(plant, CController(spec, "double", build_dir), FROM_HANGING)
+    np.testing.assert_array_equal(c_run.u, result.u)
+    np.testing.assert_array_equal(c_run.flags, result.flags)

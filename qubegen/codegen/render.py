@@ -21,7 +21,7 @@ import jinja2
 from qubegen.codegen.cformat import REAL_TYPES, c_literal
 from qubegen.controller.modes import LAW_FIELD_DOCS, LAW_NAME
 from qubegen.controller.reference import (ANGLE_LIMIT, PI, TWO_PI, filter_coefficients,
-                                          filter_max_gap)
+                                          filter_max_gap, integral_limit)
 from qubegen.errors import CodegenError
 from qubegen.fileio import write_text
 from qubegen.controller.spec import (FAULT_ARM_LIMIT, FAULT_SENSOR, FAULT_STALL, FLAG_BAD_INPUT,
@@ -88,8 +88,11 @@ def header_context(spec, real="double"):
         :func:`~qubegen.controller.reference.filter_max_gap`) and ``flags``
         (``BALANCING``, ``OUT_OF_WINDOW``, ``BAD_INPUT``, ``SATURATED``,
         ``SWINGING``, ``FAULT`` bit values), ``faults`` (``ARM_LIMIT``,
-        ``STALL``, ``SENSOR``) and ``supervisor``: None for a balance-only
-        spec, else :func:`supervisor_context`.
+        ``STALL``, ``SENSOR``), ``supervisor``: None for a balance-only
+        spec, else :func:`supervisor_context`; and ``integral``: None
+        without ``spec.K_i``, else ``design`` and ``macros`` (``K_i``,
+        ``feed``, ``z_max`` as double literals and as literals of type
+        ``real``).
 
     Raises
     ------
@@ -112,7 +115,17 @@ def header_context(spec, real="double"):
                   "SWINGING": FLAG_SWINGING, "FAULT": FLAG_FAULT},
         "faults": {"ARM_LIMIT": FAULT_ARM_LIMIT, "STALL": FAULT_STALL, "SENSOR": FAULT_SENSOR},
         "supervisor": None if spec.supervisor is None else supervisor_context(spec, real),
+        "integral": _integral_context(spec, real),
     }
+
+
+def _integral_context(spec, real):
+    """The ``integral`` entry of :func:`header_context` (None without ``K_i``)."""
+    if spec.K_i is None:
+        return None
+    numbers = {"K_i": spec.K_i, "feed": spec.integral_feed, "z_max": integral_limit(spec)}
+    return {"design": {name: c_literal(v, "double", name) for name, v in numbers.items()},
+            "macros": {name: c_literal(v, real, name) for name, v in numbers.items()}}
 
 
 def supervisor_context(spec, real="double"):
@@ -123,7 +136,7 @@ def supervisor_context(spec, real="double"):
     dict
         ``law_name``; ``design`` and ``macros`` (the supervisor's numbers as
         double literals and as literals of type ``real``, plus ``catch_step``
-        = ``catch_rate Ts``); ``stall_samples`` and ``sensor_samples``
+        = ``catch_rate Ts`` and ``catch_window``); ``stall_samples`` and ``sensor_samples``
         (ints); ``law``: ``(NAME, literal of type real, comment)`` for every
         constant of the swing-up law, in its field order.
     """
@@ -132,6 +145,7 @@ def supervisor_context(spec, real="double"):
     numbers["swingup_v_max"] = swingup_cap(spec)  # never above V_max
     numbers["soft_arm_limit"] = sup.swingup.theta_soft  # the law's own
     numbers["catch_step"] = sup.catch_rate * spec.Ts  # the product the reference uses
+    numbers["catch_window"] = sup.catch_window  # a catch from swing-up, inside QUBE_WINDOW
     law = [(item.name.upper(), c_literal(getattr(sup.swingup, item.name), real,
                                          f"swingup.{item.name}"),
             _comment_text(LAW_FIELD_DOCS.get(item.name, item.name)))
@@ -163,8 +177,8 @@ def source_context(spec, real="double"):
         ``zero``, ``one``, ``half``, ``two``; the ``<math.h>`` function names
         ``fabs``, ``fmod``, ``cos``, ``sin``, ``copysign`` for ``real`` (their
         ``f`` versions for float) with the list ``math_functions`` of those
-        the source calls (the last three only in the whole controller); and
-        ``supervisor`` (bool).
+        the source calls (the last three only in the whole controller);
+        ``supervisor`` (bool) and ``integral`` (bool: ``spec.K_i`` is set).
 
     Raises
     ------
@@ -195,6 +209,7 @@ def source_context(spec, real="double"):
         "two": c_literal(2.0, real, "two"),
         "math_functions": [fabs, fmod, cos, sin, copysign] if whole else [fabs, fmod],
         "supervisor": whole,
+        "integral": spec.K_i is not None,
     }
 
 

@@ -26,8 +26,9 @@ GAIN_DIGITS = 12
 def supervisor_for(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3, **settings):
     """The :class:`SupervisorSpec` of a parameter set: the swing-up law's constants and the defaults.
 
-    The fall window and the arm limit default to what the law proposes
-    (``catch_exit``, ``arm_limit``: 30 degrees, 2.0 rad).
+    The catch window, the fall window and the arm limit default to what the
+    law proposes (``catch_enter``, ``catch_exit``, ``arm_limit``: 17 degrees,
+    30 degrees, 2.0 rad).
 
     Parameters
     ----------
@@ -83,19 +84,22 @@ def spec_from_design(design, params, variant, whole=True):
         method = "dlqr (Ts = 1 ms, ZOH)" if design.method == "dlqr" else design.method
         weights = []
         if design.Q is not None:
-            weights.append(("Q", "diag(" + ", ".join(repr(design.Q[i][i]) for i in range(4)) + ")"))
+            weights.append(("Q", "diag(" + ", ".join(repr(design.Q[i][i])
+                                                     for i in range(len(design.Q))) + ")"))
             weights.append(("R", repr(design.R[0][0])))
         if design.poles is not None:
             weights.append(("poles", ", ".join(repr(complex(z)) for z in design.poles)))
         K = tuple(float(f"{k:.{GAIN_DIGITS}g}") for k in design.K)
+        K_i = None if design.K_i is None else float(f"{design.K_i:.{GAIN_DIGITS}g}")
+        feed = 0.0 if design.K_i is None else float(f"{design.integral_feed:.{GAIN_DIGITS}g}")
         method += f" (K rounded to {GAIN_DIGITS} significant digits)"
     else:
         K = tuple(float(k) for k in design)
         if len(K) != 4:
             raise DesignError(f"K: expected 4 gains, got {len(K)}")
-        method, weights = "given K", []
+        method, weights, K_i, feed = "given K", [], None, 0.0
     values = ", ".join(f"{name}={value!r}" for name, value in params.as_dict().items())
     provenance = (("parameter set", params.name), ("parameters (SI)", values),
                   ("variant", variant), ("method", method), *weights)
-    spec = ControllerSpec(K=K, provenance=provenance)
+    spec = ControllerSpec(K=K, provenance=provenance, K_i=K_i, integral_feed=feed)
     return with_supervisor(spec, params) if whole else spec

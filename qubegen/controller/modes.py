@@ -1,7 +1,7 @@
 """The swing-up law behind the one narrow interface the whole controller calls.
 
 The law is :mod:`qubegen.controller.swingup` (arm-speed energy pumping on a
-predicted state, a kick from rest, arm centring and a soft arm limit, and an
+predicted state, a kick from rest, arm centring and a braking curve at a soft arm limit, and an
 arm speed servo through the model's collocated partial feedback
 linearisation; its module docstring says why). The whole controller
 (:mod:`qubegen.controller.supervisor`) uses nothing of it but this module:
@@ -34,7 +34,8 @@ __all__ = ["LAW_FIELD_DOCS", "LAW_NAME", "SwingUpSpec", "check_law", "next_swing
 
 #: Which law the controller runs (printed in the generated header).
 LAW_NAME = ("qubegen.controller.swingup: arm-speed energy pumping on a predicted state, "
-            "kick from rest, arm speed servo by partial feedback linearisation")
+            "kick from rest, braking curve at the soft arm limit, arm speed servo by "
+            "partial feedback linearisation")
 #: One line per constant of :class:`SwingUpSpec` for the generated header (SI units).
 LAW_FIELD_DOCS = {
     "V_max": "the law's voltage cap, V",
@@ -47,7 +48,7 @@ LAW_FIELD_DOCS = {
     "half_J": "J/2, kg m^2",
     "lam": "energy mix: 0 arm frame, 1 momentum",
     "E_kick": "kick from rest while E below it, J",
-    "margin_half": "half the energy margin at the bottom",
+    "margin_half": "half the energy margin at the bottom (damping loss and a constant)",
     "inv_band": "energy gain slope, 1/J",
     "t_lead": "prediction time of B, s",
     "half_lead_sq": "t_lead^2/2, s^2",
@@ -60,8 +61,8 @@ LAW_FIELD_DOCS = {
     "r_min": "smallest centring factor",
     "relax_per_sample": "centring relaxation per swing-up sample",
     "n_relax": "swing-up samples to full relaxation",
-    "theta_soft": "soft arm limit of the law, rad",
-    "k_soft": "soft arm limit gain, 1/s",
+    "theta_soft": "soft arm limit of the law: the braking curve stops the arm there, rad",
+    "k_soft": "slope of the braking curve, 1/s",
     "inv_tau": "1/tau of the arm speed servo, 1/s",
     "J_a": "arm inertia with the pendulum at its tip, Jr + mp Lr^2, kg m^2",
     "c_s": "mp Lp^2/4, kg m^2",
@@ -69,9 +70,10 @@ LAW_FIELD_DOCS = {
     "Dp": "pendulum viscous damping, N m s/rad",
     "Rm_kt": "Rm/kt, V/(N m)",
     "km": "back-EMF constant, V s/rad",
-    "catch_enter": "the law's proposed catch window, rad (the controller uses QUBE_WINDOW)",
+    "catch_enter": "the law's proposed catch window, rad (the controller uses QUBE_CATCH_WINDOW)",
     "catch_exit": "the law's proposed fall window, rad (the controller uses QUBE_FALL_WINDOW)",
     "arm_limit": "the law's proposed arm limit, rad (the controller uses QUBE_ARM_LIMIT)",
+    "k_up": "pump slowed above horizontal by 1 + k_up cos(alpha)",
 }
 
 

@@ -47,8 +47,25 @@ One step per sample at ``Ts``:
 6. **Balance window.** Otherwise the new filter state is kept. If
    ``|wrap(alpha - pi)| > window`` the output is 0 V and the status is
    ``FLAG_OUT_OF_WINDOW``.
-7. **Saturation.** Otherwise the status is ``FLAG_BALANCING``; ``u`` beyond
-   ``+-V_max`` is clipped to it and ``FLAG_SATURATED`` is added.
+7. **Integral action** (only with ``spec.K_i``, ``--method lqi``). Otherwise
+   the integrator ``z`` (rad s) first takes the reference's feed: ``z``
+   grows by ``integral_feed`` (s) times the change of the arm reference
+   since the last balance sample (none on the first), which keeps a
+   reference step from exciting the integrator's slow mode (without it a
+   step of ``theta_ref`` overshoots, since the error's integral over the
+   response must come back to 0; :mod:`qubegen.design.lqi`). The command
+   is ``v = u - K_i z``. If ``-V_max <= v <= V_max`` (the output will not
+   saturate), the integrator advances by forward Euler,
+   ``z <- z + Ts e_theta`` with ``e_theta = theta - theta_ref``. After
+   each update ``z`` is clamped to ``+-V_max / |K_i|``
+   (:func:`integral_limit`), so ``|K_i z| <= V_max``. The integrator stops
+   (anti-windup) while the output saturates, outside the balance window
+   (step 6) and on bad input; init/reset sets ``z = 0`` and forgets the
+   reference. Forward Euler means ``u_k`` depends on the errors of earlier
+   samples only, the sampled twin of the design's integrator.
+8. **Saturation.** The status is ``FLAG_BALANCING``; ``u`` (``v`` with
+   integral action) beyond ``+-V_max`` is clipped to it and
+   ``FLAG_SATURATED`` is added.
 
 So the output is always finite with ``|u| <= V_max``, whatever is fed.
 
@@ -128,6 +145,11 @@ def filter_max_gap(spec):
     return int(1.0 / one_minus_a)
 
 
+def integral_limit(spec):
+    """The bound on ``|z|`` of the integrator, ``V_max / |K_i|`` (rad s); None without ``K_i``."""
+    return None if spec.K_i is None else spec.V_max / abs(spec.K_i)
+
+
 def wrap_angle(x):
     """``x - 2 pi k`` in ``[-pi, pi)``, computed exactly for any finite ``x``.
 
@@ -180,6 +202,7 @@ class ReferenceController:
         self.spec = spec
         self._a, self._b = filter_coefficients(spec)
         self._max_gap = filter_max_gap(spec)
+        self._z_max = integral_limit(spec)
         self._supervisor = None
         if spec.supervisor is not None:
             from qubegen.controller.supervisor import Supervisor  # it builds on this module
@@ -197,6 +220,7 @@ class ReferenceController:
         self._theta_dot = 0.0
         self._alpha_dot = 0.0
         self._status = 0
+        self._reset_integral()  # the integral of the arm error (with K_i), rad s
         if self._supervisor is not None:
             self._supervisor.reset()
 
@@ -238,7 +262,7 @@ class ReferenceController:
         u = self._accept(theta, alpha, e_theta, e_alpha)
         if u is None:
             return self._reject()
-        return self._output(e_alpha, u)
+        return self._output(e_alpha, u, e_theta, theta_ref)
 
     def _accept(self, theta, alpha, e_theta, e_alpha):
         """Steps 3-5: the filters and ``u = -K x``; None if the sample is bad (state untouched)."""
@@ -268,11 +292,37 @@ class ReferenceController:
         k = self.spec.K
         return -(k[0] * e_theta + k[1] * e_alpha + k[2] * theta_dot + k[3] * alpha_dot)
 
-    def _output(self, e_alpha, u):
-        """Balance window and saturation of an accepted sample; sets the status."""
+    def _integral_action(self, u, e_theta, reference):
+        """Step 7: ``u - K_i z`` and the integrator's update (``u`` itself without K_i).
+
+        ``reference`` is the arm reference of ``e_theta`` (rad): its change
+        since the last call feeds ``z``.
+        """
+        k_i = self.spec.K_i
+        if k_i is None:
+            return u
+        if self._z_reference is None:  # the first balance sample: nothing to feed
+            self._z_reference = reference
+        z = _clamp(self._z + self.spec.integral_feed * (reference - self._z_reference),
+                   self._z_max)
+        self._z_reference = reference
+        v = u - k_i * z
+        if -self.spec.V_max <= v <= self.spec.V_max:
+            z = _clamp(z + self.spec.Ts * e_theta, self._z_max)
+        self._z = z
+        return v
+
+    def _reset_integral(self):
+        """The integrator at 0, its reference forgotten (init; the whole controller off balance)."""
+        self._z = 0.0
+        self._z_reference = None
+
+    def _output(self, e_alpha, u, e_theta, theta_ref):
+        """Balance window, integral action and saturation of an accepted sample; sets the status."""
         if abs(e_alpha) > self.spec.window:
             self._status = FLAG_OUT_OF_WINDOW
             return 0.0
+        u = self._integral_action(u, e_theta, theta_ref)
         self._status = FLAG_BALANCING
         if u > self.spec.V_max:
             self._status |= FLAG_SATURATED
@@ -288,6 +338,15 @@ class ReferenceController:
         if self._missed <= self._max_gap:  # saturates: one past the gap is restart
             self._missed += 1
         return 0.0
+
+
+def _clamp(x, limit):
+    """``x`` limited to ``[-limit, limit]``."""
+    if x > limit:
+        return limit
+    if x < -limit:
+        return -limit
+    return x
 
 
 def _in_bound(x):

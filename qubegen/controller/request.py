@@ -1,7 +1,7 @@
 """What the user asked the controller to be: a design method and its settings, or a gain.
 
 ``qubegen design``, ``simulate``, ``codegen`` and ``all`` take the same
-flags (``--method``, ``--Q``, ``--R``, ``--poles``, ``--K``); a
+flags (``--method`` lqr, acker, dlqr or lqi, ``--Q``, ``--R``, ``--poles``, ``--K``); a
 :class:`DesignRequest` holds them, checked once, and :func:`design_request`
 turns it into the design and the :class:`ControllerSpec`. Its
 :meth:`DesignRequest.flags` prints the request back as flags, so advice can
@@ -11,10 +11,11 @@ from dataclasses import dataclass, replace
 
 from qubegen.controller.from_design import spec_from_design
 from qubegen.design.gain import PAPER_POLES, PAPER_Q_DIAGONAL, PAPER_R, design, parse_vector
+from qubegen.design.lqi import LQI_Q_INTEGRAL
 from qubegen.design.placement import format_complex, parse_poles
 from qubegen.errors import DesignError
 
-METHODS = ("lqr", "acker", "dlqr")
+METHODS = ("lqr", "acker", "dlqr", "lqi")
 
 
 @dataclass(frozen=True)
@@ -23,9 +24,11 @@ class DesignRequest:
 
     Attributes
     ----------
-    method : {"lqr", "acker", "dlqr"}
-    Q : tuple of 4 float or None
-        Diagonal of the LQR state weight (None: the paper's (31)).
+    method : {"lqr", "acker", "dlqr", "lqi"}
+    Q : tuple of 4 float (5 with "lqi") or None
+        Diagonal of the LQR state weight (None: the paper's (31)). With
+        ``"lqi"`` a fifth entry weighs the integral ``z`` of the arm error
+        (1/(rad s)^2); without it, :data:`qubegen.design.lqi.LQI_Q_INTEGRAL`.
     R : float or None
         LQR input weight (None: the paper's (31)).
     poles : tuple of complex or None
@@ -50,6 +53,11 @@ class DesignRequest:
             raise DesignError("--Q/--R: weights are for --method lqr or dlqr, not acker")
         if self.method != "acker" and self.poles is not None:
             raise DesignError(f"--poles: poles are for --method acker, not {self.method}")
+        sizes = (4, 5) if self.method == "lqi" else (4,)
+        if self.Q is not None and len(self.Q) not in sizes:
+            expected = ("4 entries (theta, alpha, theta_dot, alpha_dot), or 5 with the weight "
+                        "on the integral z last" if self.method == "lqi" else "4 entries")
+            raise DesignError(f"--Q: expected {expected}, got {len(self.Q)}")
 
     @classmethod
     def from_flags(cls, method="lqr", Q=None, R=None, poles=None, K=None):
@@ -120,6 +128,8 @@ def design_request(request, params, lin):
                    poles=PAPER_POLES if request.poles is None else request.poles)
     else:
         Q = PAPER_Q_DIAGONAL if request.Q is None else request.Q
+        if request.method == "lqi" and len(Q) == 4:
+            Q = tuple(Q) + (LQI_Q_INTEGRAL,)
         R = PAPER_R if request.R is None else request.R
         d = design(lin.A, lin.B, request.method, Q=Q, R=R, Ts=1e-3)
     return d, spec_from_design(d, params, lin.variant)

@@ -6,7 +6,9 @@ controller (:mod:`qubegen.controller.reference`) and the C code generator
 Its optional :class:`SupervisorSpec` makes it the whole hardware controller
 (swing-up from hanging, catch, balance, and the faults that latch; see
 :mod:`qubegen.controller.supervisor`); without it (``supervisor=None``) it is
-the balance-only controller, unchanged to the byte in the generated C.
+the balance-only controller, unchanged to the byte in the generated C. Its
+optional ``K_i`` adds integral action on the arm error (``--method lqi``);
+without it (None) the generated C is unchanged to the byte as well.
 
 Sign convention (everywhere in qubegen): ``u = -K (x - x_r)`` with the
 upright state ``x = [theta, alpha - pi, theta_dot, alpha_dot]`` in rad and
@@ -73,6 +75,18 @@ class ControllerSpec:
         (default) is the balance-only controller. Left out of
         :func:`canonical_json` when None, so a balance-only spec keeps the
         hash it had before this field existed.
+    K_i : float or None
+        Integral gain (V/(rad s)) of ``--method lqi``:
+        ``u = -K (x - x_r) - K_i z`` with ``z`` the sampled integral of the
+        arm error (:mod:`qubegen.controller.reference`, step 7); None
+        (default) is no integral action. Left out of :func:`canonical_json`
+        when None, as ``supervisor``, so every spec without it keeps its hash.
+    integral_feed : float
+        With ``K_i``: the integrator's feed from the arm reference, in s
+        (``z`` grows by it times each change of ``theta_ref``), so a
+        reference step does not excite the integrator's slow mode; 0
+        (default) is none. Must be 0 without ``K_i``; left out of
+        :func:`canonical_json` with it.
 
     Raises
     ------
@@ -91,6 +105,8 @@ class ControllerSpec:
     discretization: str = "tustin"
     provenance: tuple = field(default=())
     supervisor: object = None
+    K_i: float = None
+    integral_feed: float = 0.0
 
     def __post_init__(self):
         # frozen: normalise through object.__setattr__ (the dataclass idiom)
@@ -117,6 +133,17 @@ class ControllerSpec:
                 f"discretization: expected one of {DISCRETIZATIONS}, "
                 f"got {self.discretization!r}")
         object.__setattr__(self, "provenance", _provenance(self.provenance))
+        if self.K_i is not None:
+            k_i = _finite_float("K_i", self.K_i)
+            if k_i == 0.0 or not math.isfinite(self.V_max / abs(k_i)):  # the bound on z
+                raise ParameterError(f"K_i: expected None (no integral action) or a gain in "
+                                     f"V/(rad s) with V_max / |K_i| finite, got {k_i!r}")
+            object.__setattr__(self, "K_i", k_i)
+        feed = _finite_float("integral_feed", self.integral_feed)
+        if self.K_i is None and feed != 0.0:
+            raise ParameterError(f"integral_feed: expected 0 without an integral gain K_i, "
+                                 f"got {feed!r}")
+        object.__setattr__(self, "integral_feed", feed)
         if self.supervisor is not None:
             if not isinstance(self.supervisor, SupervisorSpec):
                 raise ParameterError(f"supervisor: expected a SupervisorSpec or None, got "
@@ -133,7 +160,8 @@ MAX_COUNT = 65534
 class SupervisorSpec:
     """The whole controller's part beyond balancing: swing-up, catch and faults.
 
-    The catch window is the spec's ``window`` (the paper's 20 degrees); see
+    The catch from swing-up is ``catch_window`` (the law's 15 degrees), an
+    upright start balances within the spec's ``window`` (the paper's 20 degrees); see
     :mod:`qubegen.controller.supervisor` for what each number does and why
     its default is what it is. All angles in rad, speeds in rad/s, times in s.
 
@@ -147,6 +175,11 @@ class SupervisorSpec:
         Cap of the swing-up voltage (V); the controller caps at
         ``min(swingup_v_max, V_max)``, ``QUBE_SWINGUP_V_MAX``
         (:func:`swingup_cap`).
+    catch_window : float or None
+        Swinging goes to balancing when ``|wrap(alpha - pi)| <= catch_window``
+        (``QUBE_CATCH_WINDOW``), at most the balance window ``window``; None
+        (default) is the law's proposal ``swingup.catch_enter`` (15 degrees).
+        A start inside ``window`` (no swing-up yet) balances at once.
     fall_window : float
         Hysteresis: balancing goes back to swing-up when
         ``|wrap(alpha - pi)| > fall_window``, at least the catch window.
@@ -170,6 +203,7 @@ class SupervisorSpec:
 
     swingup: object
     swingup_v_max: float = 10.0
+    catch_window: float = None
     fall_window: float = math.radians(30.0)
     arm_limit: float = 2.0
     catch_rate: float = 0.5
@@ -181,7 +215,9 @@ class SupervisorSpec:
     def __post_init__(self):
         from qubegen.controller.modes import check_law  # the law's module, below this one
         check_law(self.swingup)
-        for name in ("swingup_v_max", "fall_window", "arm_limit", "catch_rate",
+        if self.catch_window is None:
+            object.__setattr__(self, "catch_window", self.swingup.catch_enter)
+        for name in ("swingup_v_max", "catch_window", "fall_window", "arm_limit", "catch_rate",
                      "stall_voltage", "stall_time", "sensor_timeout"):
             value = _finite_float(name, getattr(self, name))
             if not value > 0.0:
@@ -203,6 +239,9 @@ class SupervisorSpec:
 
     def check_sample_time(self, Ts, window):
         """Raise unless the counts at ``Ts`` fit and the windows nest."""
+        if self.catch_window > window:
+            raise ParameterError(f"supervisor.catch_window: expected at most the balance window "
+                                 f"(window = {window!r} rad), got {self.catch_window!r}")
         if self.fall_window < window:
             raise ParameterError(f"supervisor.fall_window: expected at least the catch window "
                                  f"(window = {window!r} rad), got {self.fall_window!r}")
@@ -270,6 +309,8 @@ def canonical_json(spec):
     document = asdict(spec)
     if document["supervisor"] is None:  # balance-only: the hash it always had
         del document["supervisor"]
+    if document["K_i"] is None:  # no integral action: the hash it always had
+        del document["K_i"], document["integral_feed"]
     return json.dumps(document, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 

@@ -20,9 +20,16 @@ step per sample:
 3. **Arm limit.** A good sample with ``|theta| > arm_limit`` latches
    ``FAULT_ARM_LIMIT`` (``theta`` as measured, from the encoder's zero: the
    cable's centre).
-4. **Mode.** From ``NONE`` or ``SWINGING``, ``|wrap(alpha - pi)| <= window``
-   (the catch window, the paper's 20 degrees) is ``BALANCING``, otherwise
-   ``SWINGING``. From ``BALANCING``, only ``|wrap(alpha - pi)| > fall_window``
+4. **Mode.** From ``SWINGING``, ``|wrap(alpha - pi)| <= catch_window`` (the
+   law's 17 degrees) is ``BALANCING``; from ``NONE``, ``|wrap(alpha - pi)| <=
+   window`` (the paper's 20 degrees); otherwise ``SWINGING``. The catch lies
+   inside the balance window because the LQR at the window's edge already
+   asks for ``K_alpha 20 deg = 15 V``: a pendulum arriving fast, caught
+   there, can be thrown over the top with the arm beyond its limit (the
+   benchmark's 1,000 runs, seeds 0, 1, 2: 0, 7, 4 arm-limit faults with a
+   20 degree catch, none with 17; the default set from hanging, 50 noise
+   seeds: 44 and 50 caught and balanced).
+   From ``BALANCING``, only ``|wrap(alpha - pi)| > fall_window``
    goes back to ``SWINGING`` (hysteresis). A catch from ``SWINGING`` sets the
    arm offset to ``theta - theta_ref``, so the arm reference starts where
    the arm is (the arm error is exactly 0 on the first balance sample) and
@@ -58,6 +65,7 @@ the whole controller swings up). Only one fault latches (the first).
 
 Defaults (:class:`~qubegen.controller.spec.SupervisorSpec`) and why:
 
+* ``catch_window`` the law's ``catch_enter`` (17 degrees, see step 4).
 * ``fall_window`` 30 degrees: 10 degrees of hysteresis, so that the noise
   at the catch edge and the overshoot of the first balance samples after a
   fast arrival do not bounce the mode; the default LQR recovers from just
@@ -68,7 +76,8 @@ Defaults (:class:`~qubegen.controller.spec.SupervisorSpec`) and why:
   stopped by the pendulum module's cable at about +-2.3 rad, and 2.0 rad
   keeps 0.3 rad for the latch to stop an arm at 10 rad/s; it is above the
   paper's pi/2 reference steps with their overshoot. The law's soft limit
-  (``theta_soft``, 1.73 rad) lies inside it, which the spec checks.
+  (``theta_soft``, 1.5 rad, where its braking curve stops the arm) lies
+  inside it, which the spec checks.
 * ``catch_rate`` 0.5 rad/s: the arm returns from a catch at 1 rad in 2 s,
   slowly against the LQR's bandwidth.
 * ``stall_voltage`` 5 V, ``stall_time`` 3 s: the QUBE-Servo 3 amplifier
@@ -146,8 +155,9 @@ class Supervisor:
         self._offset = offset
         if mode == MODE_BALANCING:
             self._n = 0.0  # entering swing-up starts the law's count at 0
-            u = self._balance(ctrl, u)
+            u = self._balance(ctrl, ctrl._integral_action(u, d_theta - offset, theta_ref + offset))
         else:
+            ctrl._reset_integral()  # integral action (K_i) starts from 0 on entering balance
             u = self._swing(ctrl, theta, alpha)
         sup = self._sup
         if abs(u) >= sup.stall_voltage and abs(ctrl._theta_dot) <= sup.stall_speed:
@@ -164,10 +174,11 @@ class Supervisor:
             if abs_e_alpha > self._sup.fall_window:
                 return MODE_SWINGING, 0.0
             return MODE_BALANCING, self._offset
-        if abs_e_alpha <= self.spec.window:
-            if self.mode == MODE_SWINGING:
+        if self.mode == MODE_SWINGING:
+            if abs_e_alpha <= self._sup.catch_window:
                 return MODE_BALANCING, d_theta  # caught: the arm error starts at 0
-            return MODE_BALANCING, self._offset
+        elif abs_e_alpha <= self.spec.window:
+            return MODE_BALANCING, self._offset  # an upright start: the balance-only controller
         return MODE_SWINGING, 0.0
 
     def _balance(self, ctrl, u):

@@ -33,17 +33,29 @@ The law (one sample; ``J = Jp + mp Lp^2 / 4``, ``mgl = mp g Lp / 2``,
 3. Arm speed reference ``r = W g sat(B / B0)`` with the energy gain ``g =
    sat((E_t - E) / (band E_up))`` and a target that is higher at the bottom
    than at the top, ``E_t = E_up (1 + margin (1 + cos alpha) / 2 (1 -
-   margin_ramp f))`` (it pays the pendulum's damping loss on the way up and
-   asks for no excess at the top; the margin starts at 70 % and grows as
-   ``f`` relaxes, so a lightly damped pendulum is not over-pumped and a
-   heavily damped one gets the full margin). **Kick from rest**: while ``E <
-   E_kick`` the reference is the relay ``W copysign(1, B)``; at rest ``B =
-   +0`` and the arm starts at ``+W``.
-4. Arm centring (the cable): ``r -= k_c f theta``; soft limit: beyond
-   ``|theta| > theta_soft`` also ``r -= k_soft (theta -+ theta_soft)``;
-   then ``r = sat(r, W_max)``. ``f = max(r_min, 1 - n / N_relax)`` relaxes
-   the centring with the samples ``n`` spent in swing-up (a pendulum whose
-   energy stalls gets more arm travel) and ``W`` grows by ``W_grow (1 - f)``.
+   margin_ramp f))``: it pays the pendulum's damping loss on the way up and
+   asks for no excess at the top. The margin is ``margin_loss L + margin_0``
+   with ``L = 2 Dp / (J w0)``, the loss of a swing from the bottom to the
+   top over ``E_up`` (``Dp`` times the integral of ``alpha_dot`` at
+   ``E_up``, ``4 w0``), so a lightly damped pendulum (QUBE-Servo 3) is not
+   over-pumped; it starts at ``margin_min`` of itself and grows as ``f``
+   relaxes. Above horizontal (``cos alpha < 0``) ``r`` is scaled by ``1 +
+   k_up cos alpha``: there the arm's centrifugal torque ``c_s sin cos
+   theta_dot^2`` pulls the pendulum back to 90 degrees, and it weighs
+   ``c_s / m_c = Lp / (2 Lr)`` (for a rod) against the pump, so ``k_up =
+   min(k_up_max, k_up_c (c_s / m_c)^2)`` (0.30 on the QUBE-Servo 2, 1 on
+   the 24 cm pendulum, whose limit cycle stays at 125-155 degrees below 0.9).
+   **Kick from rest**: while ``E < E_kick`` the reference is the relay ``W
+   copysign(1, B)``; at rest ``B = +0`` and the arm starts at ``+W``.
+4. Arm centring (the cable): ``r -= k_c f theta``; then the braking curve
+   of the soft limit, ``-k_soft (theta_soft + theta) <= r <= k_soft
+   (theta_soft - theta)``: the arm slows as it nears ``theta_soft`` and
+   cannot pass it (beyond it the reference points back), whatever the
+   pump asks; then ``r = sat(r, W_max)``. ``f = max(r_min, 1 - n /
+   N_relax)`` relaxes the centring with the samples ``n`` spent in swing-up
+   (a pendulum whose energy stalls gets more arm travel) and ``W`` grows by
+   ``W_grow (1 - f)``. ``W`` and ``W_max`` are multiples of ``w0``: the arm
+   swings about ``W / w0`` rad whatever the pendulum's period.
 5. Arm speed servo through the model: ``a = (r - theta_dot) / tau`` and the
    collocated partial feedback linearisation of the arm (Spong 1995) solves
    the arm row of ``M q'' = f`` for the torque that gives ``theta'' = a``,
@@ -75,17 +87,31 @@ Tried first (default parameters, 10 s, 10 V, noise and quantization):
   without the relaxation and the margin ramp, 94.5 % on a harder draw, the
   failures limit cycles at 95-135 degrees or over-pumped arrivals.
 
-The constants below were tuned by an evolution strategy on closed loops of
-the Monte Carlo distribution of the study (parameters +-10 %, ``Dr`` in
-[1e-3, 1.5e-3], ``Dp`` in [5e-5, 5e-4]). Result (noise and quantization,
-10 s, the LQR inside 20 degrees, out at 30): 1,000 runs 95.6 % success,
-catch median 0.79 s, p90 1.56 s. It falls short of 99.9 %: 2.1 % never
-reach the window (``Dp >= 2.4e-4``, mostly near the paper's: the pump's
-limit cycle, although optimal control reaches such sets in 2.5 s with
-``|theta| <= 1.5``), 2.2 % exceed the arm limit after the catch (the LQR
-catches an arm arriving at 10 rad/s by driving it further). The default
-set: 100 % of 200 noise seeds, catch 3.1 s; the paper's damping on every
-run: 53.1 %; Quanser's: 99.5 %, catch median 0.48 s.
+Issue 11's second round (the same draw; ``benchmarks/bench_swingup.py``)
+made the law generalise and removed the arm-limit faults: ``W``, ``W_max``
+as multiples of ``w0`` (they were of the motor's free speed, which sent the
+24 cm pendulum's slower swing and the QUBE-Servo 3's faster motor into the
+arm limit); the margin from the damping loss ``L`` (the QUBE-Servo 3 was
+over-pumped); the braking curve instead of a soft limit that acted only
+once past ``theta_soft``; ``k_up`` (without it the 24 cm pendulum's limit
+cycle stays short of the window); the catch at 17 degrees
+(:mod:`qubegen.controller.supervisor`). Tried and dropped: refusing a catch
+whose LQR command saturates (more faults: the refused pendulum goes over the
+top); the arm speed to 0 near upright once the energy suffices; a larger
+``W``, its growth, a stiffer or growing braking curve, another lead (none
+reaches the failures below).
+
+Result, 1,000 runs each, noise and quantization, 10 s: seeds 0, 1, 2:
+97.3 %, 97.1 %, 97.3 % success, catch median 0.80-0.81 s, p90 1.56-1.58 s,
+no fault (it was 95.9, 94.9, 94.9 % and 16, 30, 30 faults). Every failure
+is a pendulum never caught with ``Dp >= 4.4e-4`` and a weaker motor (``kt /
+Rm`` 3-18 % below nominal): the pump's limit cycle short of the window, at
+10 V nearly all the time (an 11 V cap reaches 98.4 %). The shipped sets from hanging,
+50 noise seeds: all 50 of each caught and balanced, catch median
+``qube_servo2`` 4.0 s, ``qube_servo3`` 0.72 s, ``long_pendulum`` 4.1 s.
+The paper's damping on every run: 52.8 %; Quanser's: 98.7 %, catch median
+0.49 s (its failures arrive too fast, fall and keep spinning: the margin is
+for the nominal ``Dp``, ten times theirs).
 
 Assumptions: the model of :mod:`qubegen.model.nonlinear` (``quanser``
 variant) with the nominal parameters in the servo; velocities from the
@@ -132,26 +158,30 @@ TRANSITIONS = (
     (BALANCE, SWING_UP, "|e| > catch_exit"),
 )
 
-# Design ratios tuned by the Monte Carlo search of the study (dimensionless
-# unless stated); swingup_spec turns them into the constants.
-_W_RATIO = 0.294         # W / (arm speed at V_max against Dr and the back-EMF)
-_W_MAX_RATIO = 0.729     # W_max / the same speed
+# Design ratios tuned by a (1+1) evolution strategy on the Monte Carlo batch of
+# benchmarks/bench_swingup.py (600 runs, seed 0) and the three shipped sets from
+# hanging (dimensionless unless stated); swingup_spec turns them into the constants.
+_W_RATIO = 0.808         # W / w0: the pump's arm swing, rad
+_W_MAX_RATIO = 1.874     # W_max / w0
 _B0_RATIO = 0.0131       # B0 / (m_c w0^2): width of the relay's linear zone
-_LEAD_EXTRA = -0.0016    # s, added to the filter lag and the reversal time
-_TAU_OMEGA_F = 0.483     # tau * omega_f: the servo is twice as fast as the filter
-_MARGIN = 1.074          # energy target at the bottom: (1 + margin) E_up, once relaxed
-_MARGIN_MIN = 0.7        # fraction of the margin on entering swing-up (f = 1)
+_LEAD_EXTRA = -0.00083   # s, added to the filter lag and the reversal time
+_TAU_OMEGA_F = 0.561     # tau * omega_f: the servo is about twice as fast as the filter
+_MARGIN = 1.158          # margin per unit of the damping loss L = 2 Dp / (J w0)
+_MARGIN_0 = 0.439        # margin beyond the damping loss (the arm's drain, the centrifugal pull)
+_MARGIN_MIN = 0.626      # fraction of the margin on entering swing-up (f = 1)
 _BAND = 0.0295           # the energy gain saturates at E_t -+ band E_up
-_LAMBDA = 0.788          # energy mix: 0 arm frame, 1 momentum
-_DP_WEIGHT = 0.542       # weight of the damping term of B
+_LAMBDA = 1.0            # energy mix: 0 arm frame, 1 momentum
+_DP_WEIGHT = 0.559       # weight of the damping term of B
 _E_KICK = 0.01           # kick below E_kick = 0.01 E_up (a swing of 11 degrees)
 _K_CENTER_W0 = 0.5955    # k_c / w0 (1/s per rad/s)
-_THETA_SOFT = 1.728      # rad, start of the soft arm limit
-_K_SOFT_W0 = 0.65        # k_soft / w0
-_T_RELAX = 3.0           # s, centring relaxed to r_min after this long in swing-up
+_THETA_SOFT = 1.5        # rad, where the braking curve stops the arm
+_K_SOFT_W0 = 0.619       # k_soft / w0: slope of the braking curve, 1/s per rad/s
+_T_RELAX = 3.03          # s, centring relaxed to r_min after this long in swing-up
 _R_MIN = 0.2             # smallest centring factor
 _W_GROW = 0.3            # W grows by this fraction as the centring relaxes
-_CATCH_ENTER = math.radians(20.0)   # the paper's window, as the balance law's
+_K_UP = 0.51             # k_up / (c_s / m_c)^2 (the search's 0.478, raised to give 1 at 24 cm)
+_K_UP_MAX = 1.0          # k_up at most: no pumping at upright
+_CATCH_ENTER = math.radians(17.0)   # inside the paper's 20 degrees: a fast arrival goes on
 _CATCH_EXIT = math.radians(30.0)    # hysteresis: a fall is 10 degrees past it
 
 
@@ -202,6 +232,7 @@ class SwingUpSpec:
     catch_enter: float
     catch_exit: float
     arm_limit: float
+    k_up: float
 
 
 def swingup_spec(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3):
@@ -238,27 +269,29 @@ def swingup_spec(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3):
     w0_sq = mgl / J                             # hanging frequency^2 with the arm held
     J_a = p.Jr + p.mp * p.Lr ** 2               # arm inertia with the pendulum at its tip
     torque_max = p.kt * v_max / p.Rm            # stall torque at v_max
-    speed_max = v_max / (p.km + p.Rm * p.Dr / p.kt)  # arm speed at v_max against Dr, back-EMF
-    W = _W_RATIO * speed_max                    # arm speed amplitude of the pump
-    t_lead = 1.0 / omega_f + W * J_a / torque_max + _LEAD_EXTRA  # filter lag + reversal time
     w0 = math.sqrt(w0_sq)
+    loss = 2.0 * p.Dp / (J * w0)                # damping loss bottom to top, over E_up
+    c_s = p.mp * p.Lp ** 2 / 4.0                # the centrifugal coefficient of the pendulum
+    W = _W_RATIO * w0                           # arm speed amplitude of the pump
+    t_lead = 1.0 / omega_f + W * J_a / torque_max + _LEAD_EXTRA  # filter lag + reversal time
     return SwingUpSpec(
         V_max=v_max, J=J, mgl=mgl, E_up=2.0 * mgl, m_c=m_c, kappa=m_c / J, w0_sq=w0_sq,
         half_J=0.5 * J, lam=_LAMBDA,
         E_kick=_E_KICK * 2.0 * mgl,             # below it the relay kicks
-        margin_half=0.5 * _MARGIN,              # E_t = E_up (1 + margin_half (1 + cos) (1 - margin_ramp f))
+        margin_half=0.5 * (_MARGIN * loss + _MARGIN_0),  # E_t of step 3
         margin_ramp=1.0 - _MARGIN_MIN,          # the margin starts at _MARGIN_MIN of itself
         inv_band=1.0 / (_BAND * 2.0 * mgl),     # energy gain slope, 1/J
         t_lead=t_lead, half_lead_sq=0.5 * t_lead * t_lead,
         dp_pump=_DP_WEIGHT * p.Dp * (m_c / J),  # Dp' kappa of B
         inv_B0=1.0 / (_B0_RATIO * m_c * w0_sq),  # relay's linear zone
-        W=W, W_grow=_W_GROW, W_max=_W_MAX_RATIO * speed_max,
+        W=W, W_grow=_W_GROW, W_max=_W_MAX_RATIO * w0,
         k_center=_K_CENTER_W0 * w0,             # 1/s: arm centring rate
         r_min=_R_MIN, relax_per_sample=Ts / _T_RELAX, n_relax=float(math.ceil(_T_RELAX / Ts)),
         theta_soft=_THETA_SOFT, k_soft=_K_SOFT_W0 * w0,
         inv_tau=omega_f / _TAU_OMEGA_F,         # 1/tau of the arm speed servo
-        J_a=J_a, c_s=p.mp * p.Lp ** 2 / 4.0, Dr=p.Dr, Dp=p.Dp, Rm_kt=p.Rm / p.kt, km=p.km,
-        catch_enter=_CATCH_ENTER, catch_exit=_CATCH_EXIT, arm_limit=ARM_LIMIT)
+        J_a=J_a, c_s=c_s, Dr=p.Dr, Dp=p.Dp, Rm_kt=p.Rm / p.kt, km=p.km,
+        catch_enter=_CATCH_ENTER, catch_exit=_CATCH_EXIT, arm_limit=ARM_LIMIT,
+        k_up=min(_K_UP_MAX, _K_UP * (c_s / m_c) ** 2))  # c_s / m_c = Lp / (2 Lr) for a rod
 
 
 def clamp(x, limit):
@@ -318,11 +351,14 @@ def arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f):
         E_t = spec.E_up * (1.0 + spec.margin_half * (1.0 + math.cos(alpha))
                            * (1.0 - spec.margin_ramp * f))
         r = W * clamp((E_t - E) * spec.inv_band, 1.0) * clamp(B * spec.inv_B0, 1.0)
+        c = math.cos(alpha)
+        if c < 0.0:
+            r *= 1.0 + spec.k_up * c  # less arm speed above horizontal: its centrifugal pull
     r -= spec.k_center * f * theta
-    if theta > spec.theta_soft:
-        r -= spec.k_soft * (theta - spec.theta_soft)
-    elif theta < -spec.theta_soft:
-        r -= spec.k_soft * (theta + spec.theta_soft)
+    if r > spec.k_soft * (spec.theta_soft - theta):
+        r = spec.k_soft * (spec.theta_soft - theta)  # the braking curve of the arm limit
+    elif r < -spec.k_soft * (spec.theta_soft + theta):
+        r = -spec.k_soft * (spec.theta_soft + theta)
     return clamp(r, spec.W_max)
 
 

@@ -1,9 +1,11 @@
 """Controller design: the paper's Section 5 choices behind one call.
 
 :func:`design` computes the balance gain by Ackermann's formula
-(:func:`qubegen.design.placement.acker`), continuous LQR (:func:`qubegen.design.lqr.lqr`)
-or discrete LQR on the zero-order-hold sampled model (:func:`dlqr`), and
-returns a frozen :class:`Design`.  Gains are for ``u = -K (x - x_r)`` with
+(:func:`qubegen.design.placement.acker`), continuous LQR (:func:`qubegen.design.lqr.lqr`),
+discrete LQR on the zero-order-hold sampled model (:func:`dlqr`) or LQR with
+integral action on the arm error (:func:`qubegen.design.lqi.lqi`, ``"lqi"``:
+``u = -K (x - x_r) - K_i z``), and returns a frozen :class:`Design`.  Gains
+are for ``u = -K (x - x_r)`` with
 ``x = [theta, alpha - pi, theta_dot, alpha_dot]`` (rad, rad/s) and ``u`` the
 motor voltage in volts.
 
@@ -31,9 +33,10 @@ from qubegen.design.lqr import lqr
 from qubegen.design.riccati import sorted_poles
 # zoh_discretize is re-exported: callers sample the model through this module.
 from qubegen.design.dlqr import dlqr, zoh_discretize  # noqa: F401
+from qubegen.design.lqi import LQI_Q_DIAGONAL, augment, check_sampled_loop, integral_feed, lqi
 from qubegen.design.placement import acker, as_finite_array, input_column, system_matrix
 
-METHODS = ("lqr", "acker", "dlqr")
+METHODS = ("lqr", "acker", "dlqr", "lqi")
 
 #: The paper's state weight, eq (31), for x = [theta, alpha - pi, theta_dot, alpha_dot].
 PAPER_Q_DIAGONAL = (15.0, 4.0, 0.5, 0.2)
@@ -60,14 +63,16 @@ class Design:
     Attributes
     ----------
     method : str
-        ``"lqr"``, ``"acker"`` or ``"dlqr"``.
+        ``"lqr"``, ``"acker"``, ``"dlqr"`` or ``"lqi"``.
     K : tuple of float
         Gain for ``u = -K (x - x_r)`` (continuous) or ``u_k = -K x_k`` (dlqr).
     closed_loop_poles : tuple of complex
-        Eigenvalues of ``A - B K`` (s-plane), or of ``A_d - B_d K`` (z-plane)
-        for ``"dlqr"``; sorted by real then imaginary part.
+        Eigenvalues of ``A - B K`` (s-plane), of ``A_d - B_d K`` (z-plane)
+        for ``"dlqr"``, or of the augmented ``A_a - B_a [K, K_i]`` for
+        ``"lqi"`` (n + 1 poles); sorted by real then imaginary part.
     Q : tuple of tuple of float or None
-        The state weight (LQR methods), ``None`` for ``"acker"``.
+        The state weight (LQR methods; (n + 1) x (n + 1) for ``"lqi"``, the
+        last row and column for ``z``), ``None`` for ``"acker"``.
     R : tuple of tuple of float or None
         The input weight (LQR methods), ``None`` for ``"acker"``.
     poles : tuple of complex or None
@@ -82,6 +87,12 @@ class Design:
         One line for the user when the design stands but is not exact
         (``pole_error`` above :data:`POLE_NOTE_RTOL`, or the gain came from
         ``scipy.signal.place_poles``); ``None`` otherwise.
+    K_i : float or None
+        ``"lqi"``: the gain on ``z``, the integral of ``theta - theta_r``
+        (V/(rad s)), in ``u = -K (x - x_r) - K_i z``; ``None`` otherwise.
+    integral_feed : float or None
+        ``"lqi"``: the reference's feed into ``z`` in s
+        (:func:`qubegen.design.lqi.integral_feed`); ``None`` otherwise.
     """
 
     method: str
@@ -93,6 +104,8 @@ class Design:
     Ts: float = None
     pole_error: float = None
     note: str = None
+    K_i: float = None
+    integral_feed: float = None
 
 
 def parse_vector(text, name="Q"):
@@ -219,10 +232,12 @@ def design(A, B, method, Q=None, R=None, poles=None, Ts=1e-3):
         Continuous state matrix of the upright linearisation.
     B : array_like, shape (n,) or (n, 1)
         Input vector (V -> state derivatives).
-    method : {"lqr", "acker", "dlqr"}
+    method : {"lqr", "acker", "dlqr", "lqi"}
     Q : array_like, optional
-        LQR state weight: a diagonal of n entries or an (n, n) matrix.
-        Default: the paper's ``diag(15, 4, 0.5, 0.2)`` (eq (31)).  Not
+        LQR state weight: a diagonal of n entries or an (n, n) matrix
+        (n + 1 for ``"lqi"``, the last for ``z``).
+        Default: the paper's ``diag(15, 4, 0.5, 0.2)`` (eq (31)); for
+        ``"lqi"`` :data:`qubegen.design.lqi.LQI_Q_DIAGONAL`.  Not
         allowed with ``"acker"``.
     R : float or array_like, optional
         LQR input weight; default 1 (eq (31)).  Not allowed with ``"acker"``.
@@ -230,7 +245,8 @@ def design(A, B, method, Q=None, R=None, poles=None, Ts=1e-3):
         Poles for ``"acker"``; default ``-5, -8.8 +- 5i, -10`` (eq (28)).
         Not allowed with the LQR methods.
     Ts : float, optional
-        Sample time in seconds, used only by ``"dlqr"`` (default 1 ms).
+        Sample time in seconds, used by ``"dlqr"`` and, for the check that
+        the sampled loop is stable, by ``"lqi"`` (default 1 ms).
 
     Returns
     -------
@@ -258,6 +274,8 @@ def design(A, B, method, Q=None, R=None, poles=None, Ts=1e-3):
                       pole_error=error, note=note)
     if poles is not None:
         raise DesignError(f"poles: expected no poles with method {method!r}, got {poles!r}")
+    if method == "lqi":
+        return _lqi_design(A, b, Q, R, Ts)
     Q = _weight_matrix("Q", PAPER_Q_DIAGONAL if Q is None else Q, n)
     R = _weight_matrix("R", PAPER_R if R is None else R, 1)
     if method == "lqr":
@@ -267,3 +285,16 @@ def design(A, B, method, Q=None, R=None, poles=None, Ts=1e-3):
     return Design(method=method, K=tuple(float(k) for k in result.K.ravel()),
                   closed_loop_poles=result.closed_loop_poles, Q=_as_tuples(Q), R=_as_tuples(R),
                   Ts=result.Ts)
+
+
+def _lqi_design(A, b, Q, R, Ts):
+    """The ``"lqi"`` design: LQR on the augmented model, checked on the sampled loop."""
+    n = A.shape[0]
+    Q = _weight_matrix("Q", LQI_Q_DIAGONAL if Q is None else Q, n + 1)
+    R = _weight_matrix("R", PAPER_R if R is None else R, 1)
+    result = lqi(A, b, Q, R)
+    gains = tuple(float(k) for k in result.K.ravel())
+    check_sampled_loop(A, b, gains[:n], gains[n], Ts)
+    feed = integral_feed(*augment(A, b), result.K)
+    return Design(method="lqi", K=gains[:n], K_i=gains[n], integral_feed=feed,
+                  closed_loop_poles=result.closed_loop_poles, Q=_as_tuples(Q), R=_as_tuples(R))

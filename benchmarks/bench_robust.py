@@ -12,6 +12,10 @@ Prints one table:
   started before the clock and the C module is already built, so the row
   times the scheduling and the runs, not the start-up); every row must
   give the same results (checked, "same results: yes");
+* the Monte Carlo from hanging (``--start hanging``: the whole controller
+  swings each pendulum up, ``--hanging-runs`` of them, default 1,000) for
+  each ``--workers`` count: wall time, success, catch times, faults, and
+  whether every split gives the same results;
 * :func:`qubegen.robust.robustness.robustness_report` of the same design
   (margins and K sensitivity).
 
@@ -67,7 +71,26 @@ def deterministic(result):
     """The result's JSON without the split, as text: equal for equal results."""
     data = result.to_json()
     data.pop("split")
-    return json.dumps(data, sort_keys=True) + result.metrics.tobytes().hex()
+    rows = (result.metrics.tobytes() if hasattr(result, "metrics") else
+            result.batch.x_final.tobytes() + result.batch.catch_time.tobytes())
+    return json.dumps(data, sort_keys=True) + rows.hex()
+
+
+def hanging_rows(params, spec, runs, worker_counts, repeat):
+    """Print the Monte Carlo from hanging for each worker count."""
+    print(f"\nfrom hanging (the whole controller), {runs} runs x 10 s, +-{100 * SPREAD:g} % "
+          "parameters:")
+    print(f"{'workers':>8} {'wall (s)':>9} {'success':>8} {'catch median':>13} {'p90':>6} "
+          f"{'max':>6} {'faults':>7}  same results")
+    reference = None
+    for workers in worker_counts:
+        elapsed, _, result = best_of(repeat, lambda: monte_carlo(
+            params, VARIANT, spec, runs, SPREAD, SEED, workers=workers, start="hanging"))
+        reference = reference or deterministic(result)
+        s = result.statistics
+        print(f"{workers:>8} {elapsed:>9.2f} {100 * s['success_rate']:>7.1f}% "
+              f"{s['catch_median']:>12.2f}s {s['catch_p90']:>5.2f}s {s['catch_max']:>5.2f}s "
+              f"{s['faults']:>7}  {'yes' if deterministic(result) == reference else 'NO'}")
 
 
 def dask_row(params, spec, runs, repeat):
@@ -93,6 +116,8 @@ def main():
                         default=sorted({1, os.cpu_count() or 1}), help="worker counts to time")
     parser.add_argument("--repeat", type=int, default=1, help="runs per timing (best is kept)")
     parser.add_argument("--no-dask", action="store_true", help="skip the LocalCluster row")
+    parser.add_argument("--hanging-runs", type=int, default=1000,
+                        help="pendulums of the Monte Carlo from hanging (0: none)")
     args = parser.parse_args()
 
     params = load_parameters()
@@ -130,6 +155,8 @@ def main():
     last = rows[0][5]
     print(f"success rate {100 * last.success_rate:.2f} %, "
           f"balanced {100 * last.balanced_rate:.2f} %")
+    if args.hanging_runs:
+        hanging_rows(params, spec, args.hanging_runs, args.workers, args.repeat)
     elapsed, _, report = best_of(max(args.repeat, 3),
                               lambda: robustness_report(params, VARIANT, spec))
     print(f"robustness_report (margins + K sensitivity): {elapsed * 1e3:.0f} ms; gain margin "

@@ -6,7 +6,8 @@ Prints one table, a row per way of finding the weights (Q diagonal, R = 1):
 * ``gradient``: Sobol sample and SLSQP on the CasADi surrogate (gradients
   through the unrolled noise-free loop and the Riccati solution), corrected
   by true runs (:mod:`qubegen.tune.gradient`); then again with the sweep of
-  voltage targets that fills the front (``--figure`` draws it);
+  voltage targets that fills the front (printed, with the paper's weights
+  among its points; ``--figure`` draws it);
 * ``derivative-free``: :func:`scipy.optimize.differential_evolution` on the
   true objective, for each of ``--budgets`` designs (seed fixed), and
   Nelder-Mead from the paper's weights with the first budget;
@@ -105,6 +106,24 @@ def print_table(rows):
         print("  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip())
 
 
+def print_front(result):
+    """The front of settling time against peak voltage (nominal pendulum), the paper's weights on it."""
+    paper = result.paper.nominal
+    print(f"\nfront of settling time against peak voltage ({len(result.front)} designs, nominal "
+          "pendulum; --figure draws it):")
+    print(f"  {'peak V':>7}  {'t_s (s)':>8}  {'alpha (deg)':>11}  {'overshoot %':>11}  Q diagonal")
+    points = [(p.max_voltage, p.settling_time, p.max_alpha_deviation_deg, p.overshoot_percent,
+               ", ".join(f"{q:.4g}" for q in p.Q)) for p in result.front]
+    points.append((paper.max_voltage, paper.settling_time, paper.max_alpha_deviation_deg,
+                   paper.overshoot_percent, "the paper's weights (31)"))
+    for volts, ts, alpha, overshoot, name in sorted(points):
+        print(f"  {volts:7.3f}  {ts:8.3f}  {alpha:11.2f}  {overshoot:11.2f}  {name}")
+    beaten = [p for p in result.front if p.max_voltage <= paper.max_voltage
+              and p.settling_time < paper.settling_time]
+    print(f"  {len(beaten)} front designs settle faster than the paper's weights at no more "
+          f"than their {paper.max_voltage:.2f} V")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budgets", default="400,1600",
@@ -125,6 +144,7 @@ def main(argv=None):
     swept = tune(params, VARIANT, seed=SEED, **small)
     if args.figure:
         front_figure(swept, args.figure)
+    print_front(swept)
     rows = [row("paper's weights (31)", gradient, params, n, req, evaluation=gradient.paper),
             row("gradient (SLSQP, surrogate)", gradient, params, n, req),
             row(f"gradient + front ({len(swept.front)} points)", swept, params, n, req)]

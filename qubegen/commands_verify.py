@@ -34,6 +34,7 @@ def cmd_robustness(args):
 def cmd_montecarlo(args):
     """``qubegen montecarlo``: perturbed pendulums on the C batch engine; exit 1 below 100 %."""
     from qubegen.robust.montecarlo import format_monte_carlo, monte_carlo
+    from qubegen.robust.montecarlo_hanging import format_monte_carlo_hanging
     params, lin = load_model(args)
     spec = spec_from_args(args, params, lin)
     if args.runs < 1:
@@ -44,12 +45,14 @@ def cmd_montecarlo(args):
                          seed=args.seed, workers=args.workers, scheduler=args.scheduler,
                          start=args.start)
     if args.plot:
-        from qubegen.robust.figures import plot_monte_carlo
-        plot_monte_carlo(result, args.plot, title=f"{params.name}, variant {lin.variant}")
+        from qubegen.robust.figures import plot_monte_carlo, plot_monte_carlo_hanging
+        plot = plot_monte_carlo_hanging if args.start == "hanging" else plot_monte_carlo
+        plot(result, args.plot, title=f"{params.name}, variant {lin.variant}")
     if args.json:
         print(json.dumps(result.to_json(), indent=2, allow_nan=False))
     else:
-        print(format_monte_carlo(result), end="")
+        text = format_monte_carlo_hanging if args.start == "hanging" else format_monte_carlo
+        print(text(result), end="")
         if args.plot:
             print(f"wrote {args.plot}")
     return 0 if result.success_rate == 1.0 else 1

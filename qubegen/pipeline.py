@@ -1,8 +1,12 @@
 """``qubegen all``: every stage, in order, on one parameter set and one design request.
 
 derive-check -> model -> analysis -> design -> closed-loop simulation (noise
-and quantization) -> C generation -> cffi build -> closed-loop verification
-of the C controller -> the paper's reproduction -> report. Each stage's
+and quantization) -> advice for a failing design (tuned weights,
+:mod:`qubegen.tune.advice`; poles scaled, :mod:`qubegen.sim.advice`) ->
+robustness (margins, figures, a short Monte Carlo; cached,
+:mod:`qubegen.robust.brief`) -> swing-up from hanging -> C generation ->
+cffi build -> closed-loop verification of the C controller -> the paper's
+reproduction -> report. Each stage's
 outcome is a :class:`StageRecord` in the :class:`PipelineResult`;
 :mod:`qubegen.report.markdown` turns it into ``report.md`` and the summary
 table. A stage is ``ok`` (ran, and what it checks passed), ``FAIL`` (ran,
@@ -28,6 +32,7 @@ from qubegen.codegen.render import render_controller
 from qubegen.controller.reference import ReferenceController
 from qubegen.controller.request import DesignRequest, design_request
 from qubegen.errors import QubegenError
+from qubegen.fileio import atomic_writer
 from qubegen.model.linear import OUTPUT_NAMES, linear_model
 from qubegen.model.nonlinear import dynamics_function
 from qubegen.model.params import load_parameters
@@ -86,6 +91,7 @@ class PipelineResult:
     files: list = field(default_factory=list)
     removed: list = field(default_factory=list)        # stale files of an earlier run
     swingup: tuple = ()                                # (SimResult, CatchMetrics) from hanging
+    robustness: object = None                          # RobustnessBrief of the requested design
 
     @property
     def primary(self):
@@ -206,10 +212,38 @@ class _Pipeline:
             return "no requirement failed: nothing to advise"
         requests = {r.request.label(): r.request, "acker": DesignRequest(method="acker")}
         for label in failing:
-            r.advice[label] = advise(self.params, r.variant, r.model, requests[label],
-                                     self.options)
+            request = requests[label]
+            if request.method == "acker":  # poles, no weights: the fast search of the poles
+                r.advice[label] = advise(self.params, r.variant, r.model, request, self.options)
+            else:  # weights: tune them (imported here: a passing run never pays for it)
+                from qubegen.tune.advice import tuned_advice
+                r.advice[label] = tuned_advice(self.params, r.variant, r.model, request,
+                                               self.options)
         found = sum(a.request is not None for a in r.advice.values())
         return f"{found} of {len(failing)} failing design(s) with a simulated fix"
+
+    def stage_robustness(self):
+        from qubegen.robust.brief import robustness_brief
+        r = self.result
+        if getattr(r.specs[r.primary], "K_i", None) is not None:
+            return "not analysed: the loop with the integrator of --method lqi is not modelled yet"
+        try:
+            brief = r.robustness = robustness_brief(self.params, r.variant, r.specs[r.primary])
+        except QubegenError as exc:  # an unstable sampled-data loop has no margins
+            return ("FAIL", str(exc))
+        for name, data in brief.figures.items():
+            with atomic_writer(r.out_dir / name, binary=True) as handle:
+                handle.write(data)
+            r.files.append(self.folder.record(r.out_dir / name))
+        if brief.note:
+            self.progress(f"      {brief.note}")
+        m = brief.margins
+        note = (f"gain margin {m.gain_margin[0]:.3g} .. {m.gain_margin[1]:.3g}, phase margin "
+                f"{m.phase_margin_deg:.3g} deg, disk margin {m.disk.alpha:.3g}")
+        if brief.monte_carlo is not None:
+            note += (f"; Monte Carlo {100 * brief.monte_carlo.success_rate:.1f} % of "
+                     f"{brief.monte_carlo.runs} succeed")
+        return note + (" (cached)" if brief.cached else "")
 
     def stage_swingup(self):
         r = self.result
@@ -230,15 +264,20 @@ class _Pipeline:
         return ("FAIL", note if catch.catch_time == catch.catch_time else "never caught")
 
     def _swingup_figure(self, sim, catch):
+        """swingup.png, and swingup.gif up to a second and a half past the catch."""
+        from qubegen.report.swingup_animation import animate_swingup
         from qubegen.report.swingup_figure import plot_swingup
         r = self.result
+        caught = catch.catch_time == catch.catch_time  # NaN: never caught, the whole run
+        until = catch.catch_time + 1.5 if caught else float(sim.t[-1])
         try:
-            path = plot_swingup(sim, catch, r.out_dir / "swingup.png",
-                                title=f"{r.params.name}, variant {r.variant}, design {r.primary}")
-        except QubegenError as exc:  # matplotlib missing: the figures are optional
+            paths = (plot_swingup(sim, catch, r.out_dir / "swingup.png",
+                                  title=f"{r.params.name}, variant {r.variant}, design {r.primary}"),
+                     animate_swingup(sim, r.params, r.out_dir / "swingup.gif", until_s=until))
+        except QubegenError as exc:  # matplotlib or Pillow missing: the figures are optional
             self.progress(f"      figure skipped: {exc}")
             return
-        r.files.append(self.folder.record(path))
+        r.files.extend(self.folder.record(path) for path in paths)
 
     def stage_codegen(self):
         r = self.result
@@ -286,6 +325,7 @@ class _Pipeline:
                 ("design", self.stage_design, ("model",)),
                 ("simulate", self.stage_simulate, ("design",)),
                 ("advice", self.stage_advice, ("simulate",)),
+                ("robustness", self.stage_robustness, ("design",)),
                 ("swing-up from hanging", self.stage_swingup, ("design",)),
                 ("codegen", self.stage_codegen, ("design",)),
                 ("build", self.stage_build, ("codegen",)),

@@ -88,7 +88,7 @@ def test_codegen_and_all_take_json(tmp_path):
     proc = run("all", "--out", str(tmp_path / "o"), "--no-derive-check", "--json")
     data = json.loads(proc.stdout)
     assert proc.returncode == 0 and data["ok"] is True
-    assert "[12/12] report" in proc.stderr  # the progress goes to stderr
+    assert "[13/13] report" in proc.stderr  # the progress goes to stderr
 
 
 def test_the_paper_overlays_are_for_the_papers_pendulum_only():

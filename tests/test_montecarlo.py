@@ -133,10 +133,8 @@ def test_split_rows_covers_every_row_once():
         assert all((b - a) % 4 == 0 for a, b in chunks[:-1])
 
 
-def test_the_hanging_start_is_refused_with_where_to_go(setup):
+def test_an_unknown_start_is_refused(setup):
     params, spec, _ = setup
-    with pytest.raises(QubegenError, match="swingup_statistics"):
-        monte_carlo(params, VARIANT, spec, 4, 0.1, 0, start="hanging")
     with pytest.raises(QubegenError, match="start"):
         monte_carlo(params, VARIANT, spec, 4, 0.1, 0, start="sideways")
 

@@ -33,21 +33,19 @@ FILES = ("report.md", "fig3.png", "fig4.png", "trajectory.csv", "c/qube_controll
 def test_all_on_the_example_pendulum(tmp_path, capsys):
     code = main(["all", "--params", "long_pendulum", "--out", str(tmp_path), "--no-derive-check"])
     out = capsys.readouterr().out
-    # the balance design meets every requirement; the swing-up, tuned on the QUBE-Servo 2,
-    # does not catch this pendulum, and the run says so (exit 1, the stage FAILs)
-    assert code == 1, out
-    assert re.search(r"swing-up from hanging\s+\d+\.\d+ s  FAIL ", out)
+    # the balance design meets every requirement, and the swing-up law, its constants
+    # derived from this set, swings the 24 cm pendulum up and balances it (exit 0)
+    assert code == 0, out
+    assert re.search(r"swing-up from hanging\s+\d+\.\d+ s  ok +caught at \d", out)
     assert "closed loop (lqr)" in out and "deg: PASS" in out
-    assert [line for line in out.splitlines() if " FAIL " in line and line.startswith(("[", " ["))
-            ] == [line for line in out.splitlines() if "swing-up from hanging" in line
-                  and " FAIL " in line and line.startswith(("[", " ["))]
+    assert not [line for line in out.splitlines() if " FAIL " in line]
     for name in FILES:
         assert (tmp_path / name).stat().st_size > 0, name
     report = (tmp_path / "report.md").read_text()
     assert "long_pendulum" in report
     assert "## About the paper, not your pendulum" in report
     assert "| Lp | 0.24 | m |" in report  # the parameter table has units
-    assert "[12/12] report" in out and "result                 FAILED" in out
+    assert "[13/13] report" in out and "result                 OK" in out
     lines = [line for line in out.splitlines() if line.startswith(("[", " ["))]
     assert len({line.index("]") for line in lines}) == 1  # the counters are aligned
 
@@ -87,11 +85,51 @@ def test_advice_on_a_hopeless_pendulum_says_so(tmp_path, capsys):
     assert code == 1
     advice = data["advice"]["lqr"]
     if advice["flags"] is None:
-        assert "no small change of the design was found" in advice["text"]
+        assert "`qubegen tune`" in advice["text"] and "found no design" in advice["text"]
     else:  # a suggestion must really pass
         proc = subprocess.run([sys.executable, "-m", "qubegen", "simulate", "--params",
                                str(params), *advice["flags"].split()], capture_output=True)
         assert proc.returncode == 0
+
+
+def test_a_failing_weighted_design_is_advised_tuned_weights_that_pass(tmp_path, capsys):
+    code = main(["all", "--R", "0.01", "--out", str(tmp_path), "--no-derive-check", "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 1
+    assert not data["runs"]["lqr (--R 0.01)"]["requirements"]["voltage"]["pass"]
+    advice = data["advice"]["lqr (--R 0.01)"]
+    assert advice["flags"] and advice["flags"].startswith("--Q ") and " --R " in advice["flags"]
+    assert f"use `{advice['flags']}`" in advice["text"] and "qubegen tune" in advice["text"]
+    # independent of the advice code: the flags, pasted into `qubegen simulate`, pass there
+    proc = subprocess.run([sys.executable, "-m", "qubegen", "simulate", *advice["flags"].split()],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout
+    assert f"advice: use `{advice['flags']}`" in (tmp_path / "report.md").read_text()
+
+
+def test_the_report_has_the_robustness_section_and_a_warm_run_reads_it_from_the_cache(tmp_path):
+    from qubegen.pipeline import run_all
+    from qubegen.robust.brief import robustness_brief
+    first = run_all(out_dir=tmp_path / "a", progress=lambda line: None, derive="off")
+    again = run_all(out_dir=tmp_path / "b", progress=lambda line: None, derive="off")
+    stages = [next(s for s in run.stages if s.name == "robustness") for run in (first, again)]
+    assert stages[0].ok and stages[1].ok and again.robustness.cached
+    assert stages[1].note.endswith("(cached)")
+    report = (tmp_path / "b" / "report.md").read_text()
+    margins = again.robustness.margins
+    assert "## Robustness of lqr" in report
+    assert f"| phase margin | {margins.phase_margin_deg:.4g} deg" in report
+    assert "Monte Carlo: 200 pendulums" in report and "| settling time (s) |" in report
+    for name in ("loop_gain.png", "disk_margin.png", "montecarlo.png"):
+        data = (tmp_path / "b" / name).read_bytes()
+        assert data.startswith(b"\x89PNG") and data == (tmp_path / "a" / name).read_bytes()
+        assert f"]({name})" in report
+    # what the cache gave is what computing it afresh gives
+    fresh = robustness_brief(again.params, again.variant, again.specs["lqr"],
+                             cache_dir=tmp_path / "cache")
+    assert not fresh.cached and fresh.margins == margins
+    assert fresh.figures == again.robustness.figures
+    assert fresh.monte_carlo.metrics.tobytes() == again.robustness.monte_carlo.metrics.tobytes()
 
 
 def test_a_reused_folder_keeps_only_the_last_run(tmp_path, capsys):

@@ -3,8 +3,12 @@
 The report is about the user's pendulum and design; the paper's own numbers
 are in a last section of their own, which says that it is about the paper,
 not about the user's parameters. Every number carries its unit. A failed
-requirement comes with the advice of :mod:`qubegen.sim.advice`: a change
-that was simulated and passed, or why none was found.
+requirement comes with its advice (:mod:`qubegen.tune.advice` for weights,
+:mod:`qubegen.sim.advice` for poles): a change that was simulated and
+passed, or why none was found. The robustness section
+(:mod:`qubegen.robust.brief`) has the margins, the sensitivity of K, the
+loop-gain and disk-margin figures and a short Monte Carlo with its
+histograms.
 """
 import math
 
@@ -83,7 +87,59 @@ def _swingup_lines(result):
         return []
     return ["", "## Swing-up from hanging (the whole controller, noise and quantization on)", "",
             _swingup_text(result.swingup[1]) + ".", "",
-            "![theta, alpha, V and the mode against time](swingup.png)"]
+            "![theta, alpha, V and the mode against time](swingup.png)", "",
+            "![the pendulum from hanging to balanced (orange: swinging, green: balancing, "
+            "red: fault)](swingup.gif)"]
+
+
+def _margin_rows(m, ks):
+    lower, upper = m.gain_margin
+    disk = m.disk
+    return ["| margin | value |", "|---|---|",
+            f"| gain margin (factor on the loop gain) | {_fmt(lower)} .. {_fmt(upper)} |",
+            f"| phase margin | {_fmt(m.phase_margin_deg)} deg at "
+            f"{_fmt(m.crossover_frequency)} rad/s |",
+            f"| delay margin | {_fmt(m.delay_margin_s * 1e3)} ms "
+            f"({_fmt(m.delay_margin_samples)} samples of extra delay"
+            + (f"; {_fmt(m.delay_margin_exact_s * 1e3)} ms as a continuous delay) |"
+               if math.isfinite(m.delay_margin_exact_s) else ") |"),
+            f"| disk margin | alpha {_fmt(disk.alpha)}: gain {_fmt(disk.gain_range[0])} .. "
+            f"{_fmt(disk.gain_range[1])} and phase +-{_fmt(disk.phase_deg)} deg together |",
+            f"| every gain of K off by up to (any combination) | {100 * ks.radius_inf:.3g} % |"]
+
+
+def _monte_carlo_lines(mc):
+    by_name = {s.name: s for s in mc.summaries}
+    lines = ["", f"Monte Carlo: {mc.runs} pendulums, every parameter but g off by up to "
+             f"+-{100 * mc.spread:g} %, 10 s each with noise and quantization, in the C batch "
+             f"(seed {mc.seed}): {100 * mc.success_rate:.1f} % meet every requirement, "
+             f"{100 * mc.balanced_rate:.1f} % stay in the window.", "",
+             "| metric | median | p5 | p95 | worst |", "|---|---|---|---|---|"]
+    for name in ("settling_time", "overshoot_percent", "max_voltage", "max_alpha_deviation_deg"):
+        s = by_name[name]
+        label = s.label.replace("|", "\\|")  # a bar would end the table's cell
+        lines.append(f"| {label} ({s.unit}) | {_fmt(s.median)} | {_fmt(s.p5)} | "
+                     f"{_fmt(s.p95)} | {_fmt(s.worst)} |")
+    return lines
+
+
+def _robustness_lines(result):
+    brief = result.robustness
+    if brief is None:
+        return []
+    lines = ["", f"## Robustness of {result.primary} (the sampled-data loop, broken at the "
+             "plant input)", ""] + _margin_rows(brief.margins, brief.k_sensitivity)
+    lines += ["", "K's sensitivity, each entry, and the margins in full: `qubegen robustness` "
+              "with the same design flags."]
+    if brief.monte_carlo is not None:
+        lines += _monte_carlo_lines(brief.monte_carlo)
+    captions = {"loop_gain.png": "Nyquist plot and loop gain, margins marked",
+                "disk_margin.png": "disk margin against frequency, and the tolerated factors",
+                "montecarlo.png": "Monte Carlo histograms"}
+    lines += [""] + [f"![{captions[name]}]({name})" for name in brief.figures]
+    if brief.note:
+        lines += ["", f"{brief.note[0].upper()}{brief.note[1:]}."]
+    return lines
 
 
 def summary_table(result):
@@ -214,7 +270,8 @@ def report_markdown(result):
     lines += [f"| {s.name} | {s.seconds:.2f} | {s.status if s.ok else f'**{s.status}**'} | "
               f"{s.note} |" for s in result.stages]
     lines += _parameter_lines(p) + _model_lines(result) + _design_lines(result)
-    lines += _run_lines(result) + _swingup_lines(result) + _c_lines(result) + _paper_lines(result)
+    lines += _run_lines(result) + _robustness_lines(result) + _swingup_lines(result)
+    lines += _c_lines(result) + _paper_lines(result)
     lines += ["", f"Derivation check: {result.derive_check}", ""]
     return "\n".join(lines)
 
@@ -231,11 +288,23 @@ def result_json(result):
                  for label, (_, m, reqs) in result.runs.items()},
         "advice": {label: {"text": a.text, "flags": a.request.flags() if a.request else None}
                    for label, a in result.advice.items()},
+        "robustness": _robustness_json(result.robustness),
         "verification": result.verification,
         "paper": result.paper.summary if result.paper is not None else None,
         "files": [str(f) for f in result.files],
         "removed": [str(f) for f in result.removed],
     }
+
+
+def _robustness_json(brief):
+    if brief is None:
+        return None
+    out = {"margins": brief.margins.to_json(), "k_sensitivity": brief.k_sensitivity.to_json()}
+    if brief.monte_carlo is not None:
+        mc = brief.monte_carlo.to_json()
+        out["monte_carlo"] = {k: mc[k] for k in ("runs", "spread", "seed", "success_rate",
+                                                 "balanced_rate", "metrics")}
+    return out
 
 
 def write_report(result):

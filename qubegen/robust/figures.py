@@ -12,7 +12,8 @@ state), and saved without the ``Software`` key through
   frequency (as MATLAB's ``diskmarginplot``) and the disk of factors ``F``
   the loop tolerates, with the classical gain margins on the real axis;
 * :func:`plot_monte_carlo`: one histogram per metric with its median and
-  5/95 % percentiles.
+  5/95 % percentiles; :func:`plot_monte_carlo_hanging` those of the runs
+  from hanging (catch time, peak voltage and arm angle, final deviation).
 """
 import math
 from pathlib import Path
@@ -221,6 +222,44 @@ def plot_monte_carlo(result, path, title=""):
                             f"balanced {100 * result.balanced_rate:.2f} %",
                   va="top", fontsize="small", transform=axes[-1].transAxes)
     fig.suptitle("Monte Carlo on the C batch engine" + (f"\n{title}" if title else ""))
+    return save_png(fig, path)
+
+
+def plot_monte_carlo_hanging(result, path, title=""):
+    """Write the histograms of a Monte Carlo from hanging: catch time, peaks, final deviation.
+
+    Parameters
+    ----------
+    result : qubegen.robust.montecarlo_hanging.HangingMonteCarloResult
+    path : str or os.PathLike
+    title : str
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    Figure = figure_class()
+    fig = Figure(figsize=(12.0, 3.6), layout="constrained")
+    axes = fig.subplots(1, 4)
+    b = result.batch
+    columns = ((b.catch_time, "catch time (s)", None),
+               (b.max_abs_voltage, "peak |V_m| (V)", None),
+               (b.max_abs_theta, "peak |theta| (rad)", result.arm_limit),
+               (result.final_deviation_deg, "|alpha - pi| at the end (deg)", 3.0))
+    for ax, (values, label, limit) in zip(axes, columns):
+        values = values[np.isfinite(values)]
+        if values.size:
+            ax.hist(values, bins=40, color="C0", alpha=0.8)
+            ax.axvline(float(np.median(values)), color="k", linewidth=1.0, label="median")
+        if limit is not None:
+            ax.axvline(limit, color="C3", linewidth=1.0, linestyle="--", label="limit")
+        ax.set_title(label, fontsize="small")
+        ax.tick_params(labelsize="x-small")
+        ax.legend(fontsize="xx-small")
+    s = result.statistics
+    fig.suptitle(f"Monte Carlo from hanging, {result.runs} runs, +-{100 * result.spread:g} % "
+                 f"parameters, seed {result.seed}: success {100 * s['success_rate']:.2f} %, "
+                 f"{s['faults']} faults" + (f"\n{title}" if title else ""), fontsize="medium")
     return save_png(fig, path)
 
 

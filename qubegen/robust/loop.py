@@ -167,10 +167,13 @@ class SampledLoop:
         total = self.input_delay + float(delay) / self.Ts
         m = int(np.floor(total))
         f = total - m
-        a_d, _ = zoh_discretize(A, B, self.Ts)
-        early = (zoh_discretize(A, B, f * self.Ts)[1] if f > 0.0 else np.zeros((_NX, 1)))
-        b_1 = zoh_discretize(A, np.zeros_like(B), (1.0 - f) * self.Ts)[0] @ early
-        b_2 = zoh_discretize(A, B, (1.0 - f) * self.Ts)[1]
+        # two matrix exponentials, not four: e^{A Ts} = e^{A (1-f) Ts} e^{A f Ts}
+        late_phi, b_2 = zoh_discretize(A, B, (1.0 - f) * self.Ts)
+        if f > 0.0:
+            early_phi, early = zoh_discretize(A, B, f * self.Ts)
+            a_d, b_1 = late_phi @ early_phi, late_phi @ early
+        else:
+            a_d, b_1 = late_phi, np.zeros((_NX, 1))
         n = _NX + 2 + m + 1
         a_cl = np.zeros((n, n))
         a_cl[:_NX + 2, :_NX + 2] = self.A0[:_NX + 2, :_NX + 2]
@@ -221,13 +224,19 @@ def sampled_loop(lin, spec, input_delay=0):
     Raises
     ------
     QubegenError
-        For a model not at upright, a spec that is not a ControllerSpec or a
-        bad ``input_delay``.
+        For a model not at upright, a spec that is not a ControllerSpec or has
+        integral action (its integrator is not in this loop), or a bad
+        ``input_delay``.
     """
     if not isinstance(lin, LinearModel) or lin.at != "upright":
         raise QubegenError("lin: expected a LinearModel linearized at 'upright'")
     if not isinstance(spec, ControllerSpec):
         raise QubegenError(f"spec: expected a ControllerSpec, got {type(spec).__name__}")
+    if getattr(spec, "K_i", None) is not None:
+        # margins without the integrator would be of another loop than the one that runs
+        raise QubegenError("spec: expected a controller without integral action (the "
+                           "integrator of --method lqi is not in the analysed loop yet), got "
+                           f"K_i = {spec.K_i!r}")
     if isinstance(input_delay, bool) or not isinstance(input_delay, (int, np.integer)) \
             or not 0 <= input_delay <= MAX_INPUT_DELAY:
         raise QubegenError(f"input_delay: expected an integer 0 .. {MAX_INPUT_DELAY} samples, "

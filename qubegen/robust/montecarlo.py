@@ -6,7 +6,9 @@ into contiguous chunks and runs each chunk with
 :func:`qubegen.sim.sil.simulate_batch` (the whole loop in C, with the step
 metrics of each run): in this process (one worker), on a pool of worker
 processes (default: one per core), or, given a scheduler address, on a
-``dask.distributed`` cluster. Every run shares the options (initial state,
+``dask.distributed`` cluster (:mod:`qubegen.robust.split`). From hanging
+(``start="hanging"``) the runs are swing-ups, summarised by
+:mod:`qubegen.robust.montecarlo_hanging`. Every run shares the options (initial state,
 reference, and the noise sequence drawn from ``options.seed``) and differs
 only in its parameters, and a batch row does not depend on the other rows of
 its chunk, so the same seed gives the same results, to the bit, whatever the
@@ -21,14 +23,12 @@ run (largest value; largest magnitude for the steady-state error).
 """
 from dataclasses import dataclass
 import math
-import multiprocessing
-import os
-import sys
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
 from qubegen.errors import QubegenError
+from qubegen.robust.montecarlo_hanging import monte_carlo_hanging
+from qubegen.robust.split import CONNECT_TIMEOUT, check_counts, run_split, split_rows
 from qubegen.sim.batch import perturbed_parameter_sets
 from qubegen.sim.metrics import check_requirements
 from qubegen.sim.sil import build_sil_parametric, simulate_batch
@@ -43,15 +43,9 @@ METRICS = (("rise_time", "rise time", "s"), ("settling_time", "settling time", "
            ("saturated_samples", "saturated samples", "samples"))
 #: The requirements of :func:`qubegen.sim.metrics.check_requirements`, in column order.
 REQUIREMENTS = ("voltage", "pendulum_deviation", "no_overshoot", "settled")
-#: Start positions; only upright runs exist so far.
+#: Start positions: upright (the step response) or hanging (the swing-up,
+#: :mod:`qubegen.robust.montecarlo_hanging`).
 STARTS = ("upright", "hanging")
-#: Runs per chunk are a multiple of this (the C plant integrates four runs at once).
-LANES = 4
-#: Chunks per worker: a worker slowed by other load then takes fewer of them
-#: (the results do not depend on the chunks).
-CHUNKS_PER_WORKER = 4
-#: How long to wait for a Dask scheduler to answer, in seconds.
-CONNECT_TIMEOUT = 10.0
 
 
 @dataclass(frozen=True)
@@ -197,68 +191,6 @@ def run_chunk(variant, spec, options, rows, real="double"):
     return {"metrics": metrics, "requirements": requirements, "balanced": balanced}
 
 
-def split_rows(n_runs, parts):
-    """Contiguous ``(start, stop)`` chunks of ``n_runs`` rows for ``parts`` workers.
-
-    Chunks are as equal as possible in multiples of :data:`LANES` runs (the
-    last one takes the rest); there are at most ``parts`` of them.
-    """
-    size = -(-n_runs // max(parts, 1))
-    size = -(-size // LANES) * LANES
-    return [(start, min(start + size, n_runs)) for start in range(0, n_runs, size)]
-
-
-def _check_count(name, value, low):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise QubegenError(f"{name}: expected an integer >= {low}, got {value!r}")
-    return int(value)
-
-
-def _pool_context():
-    """Fork on Linux: the workers inherit the loaded C module instead of importing and loading it again.
-
-    A spawned worker pays about 2 s (NumPy, CasADi, the module's hash) before
-    its first run, a fifth of a 10,000-run study on two cores.
-    """
-    if sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods():
-        return multiprocessing.get_context("fork")
-    return multiprocessing.get_context("spawn")
-
-
-def _run_processes(tasks, workers):
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)),
-                             mp_context=_pool_context()) as pool:
-        futures = [pool.submit(run_chunk, *task) for task in tasks]
-        return [f.result() for f in futures]
-
-
-def _dask_client(scheduler):
-    """A ``dask.distributed.Client`` for an address (or the client given), and whether we own it."""
-    try:
-        from dask.distributed import Client
-    except ImportError as exc:
-        raise QubegenError("scheduler: expected dask.distributed (install the 'cluster' extra: "
-                           f"pip install 'qubegen[cluster]'), got ImportError: {exc}") from exc
-    if isinstance(scheduler, Client):
-        return scheduler, False
-    try:
-        return Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False), True
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise QubegenError(f"scheduler: could not connect to {scheduler!r}: {exc}") from exc
-
-
-def _run_dask(scheduler, make_tasks, workers):
-    client, owned = _dask_client(scheduler)
-    try:
-        parts = workers or max(sum(client.nthreads().values()), 1)
-        tasks = make_tasks(parts * CHUNKS_PER_WORKER)
-        futures = client.map(run_chunk, *zip(*tasks), pure=False)
-        return tasks, client.gather(futures)
-    finally:
-        if owned:
-            client.close()
-
-
 def monte_carlo(params, variant, spec, runs, spread, seed, workers=None, scheduler=None,
                 start="upright", options=None, real="double"):
     """Run ``runs`` perturbed pendulums in closed loop and summarise them (module docstring).
@@ -279,38 +211,37 @@ def monte_carlo(params, variant, spec, runs, spread, seed, workers=None, schedul
     workers : int, optional
         Worker processes; default ``os.cpu_count()``; 1 runs in this process.
         With ``scheduler``, the cluster's threads to plan for (default: all
-        of them). The rows go in :data:`CHUNKS_PER_WORKER` chunks per worker.
+        of them). The rows go in
+        :data:`qubegen.robust.split.CHUNKS_PER_WORKER` chunks per worker.
     scheduler : str or dask.distributed.Client, optional
         Address of a ``dask.distributed`` scheduler (``"tcp://host:8786"``) to
         run the chunks on instead of local processes.
     start : {"upright", "hanging"}
-        Where each run starts; ``"hanging"`` needs the swing-up controller.
+        Where each run starts. ``"hanging"`` needs the whole controller (the
+        swing-up and the supervisor) and returns a
+        :class:`qubegen.robust.montecarlo_hanging.HangingMonteCarloResult`.
     options : SimOptions, optional
         Default ``SimOptions(seed=seed)``: 10 s from upright, the pi/2 step at
-        1 s, noise and quantization on.
+        1 s, noise and quantization on (from hanging: at rest, no step).
     real : {"double", "float"}
         The controller's real type.
 
     Returns
     -------
-    MonteCarloResult
+    MonteCarloResult or HangingMonteCarloResult
 
     Raises
     ------
     QubegenError
-        For an invalid argument, ``start="hanging"``, a scheduler that cannot
-        be reached or dask not installed.
+        For an invalid argument, a balance-only controller from hanging, a
+        scheduler that cannot be reached or dask not installed.
     """
     if start not in STARTS:
         raise QubegenError(f"start: expected one of {STARTS}, got {start!r}")
     if start == "hanging":
-        raise QubegenError("start 'hanging': not in montecarlo yet (its statistics are of "
-                           "step responses); the C batch from hanging is "
-                           "qubegen.sim.sil.simulate_batch with SimOptions(x0=HANGING) and "
-                           "qubegen.sim.sil_whole.swingup_statistics")
-    runs = _check_count("runs", runs, 1)
-    seed = _check_count("seed", seed, 0)
-    workers = None if workers is None else _check_count("workers", workers, 1)
+        return monte_carlo_hanging(params, variant, spec, runs, spread, seed, workers,
+                                   scheduler, options, real)
+    runs, seed, workers = check_counts(runs, seed, workers)
     options = SimOptions(seed=seed) if options is None else options
     if not isinstance(options, SimOptions):
         raise QubegenError(f"options: expected SimOptions, got {type(options).__name__}")
@@ -323,14 +254,8 @@ def monte_carlo(params, variant, spec, runs, spread, seed, workers=None, schedul
         return [(variant, spec, options, param_sets[a:b], real)
                 for a, b in split_rows(runs, parts)]
 
-    if scheduler is not None:
-        tasks, parts = _run_dask(scheduler, make_tasks, workers)
-        backend = "dask"
-    else:
-        workers = workers or os.cpu_count() or 1
-        tasks = make_tasks(1 if workers == 1 else workers * CHUNKS_PER_WORKER)
-        backend = "serial" if workers == 1 else "processes"
-        parts = [run_chunk(*tasks[0])] if backend == "serial" else _run_processes(tasks, workers)
+    tasks, parts, backend = run_split(run_chunk, make_tasks, workers, scheduler,
+                                      CONNECT_TIMEOUT)
     metrics = np.concatenate([p["metrics"] for p in parts])
     requirements = np.concatenate([p["requirements"] for p in parts])
     balanced = np.concatenate([p["balanced"] for p in parts])

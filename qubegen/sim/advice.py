@@ -1,27 +1,28 @@
-"""What to change when a design misses a requirement, found by simulating the changes.
+"""What to change when a pole-placement design misses a requirement: its poles, scaled and simulated.
 
 Advice names a change only after the toolchain has simulated it (the same
 nonlinear plant, noise, quantization and seed as the failing run) and seen
-every requirement pass. The candidates are small steps from the user's own
-request, tried in a fixed order; when none passes, the advice says which
-requirement still fails at best and what limits the design, with the
-numbers, and that no small change was found.
+every requirement pass. This module is the fast search for
+``--method acker``, where the LQR weights that ``qubegen tune`` tunes do not
+apply: a few scalings of the requested poles, then the paper's LQR, tried
+in a fixed order (about 0.1 s a candidate). The advice for a weighted
+design (LQR, a given gain) comes from the tuning itself
+(:mod:`qubegen.tune.advice`), which uses :func:`requirement_checks` and
+:func:`no_fix_text` of this module. When nothing passes, the advice says
+which requirement still fails at best and what limits the design, with the
+numbers.
 """
 from dataclasses import dataclass
 import math
 
 from qubegen.controller.request import DesignRequest, design_request
 from qubegen.controller.reference import filter_coefficients
-from qubegen.design.gain import PAPER_POLES, PAPER_Q_DIAGONAL, PAPER_R
+from qubegen.design.gain import PAPER_POLES
 from qubegen.errors import QubegenError
 from qubegen.sim.closed_loop import closed_loop, plant_for
 from qubegen.sim.metrics import VOLTAGE_LIMIT, check_requirements, step_metrics
 from qubegen.sim.simulate import ENCODER_QUANTUM
 
-#: Factors tried on R (a slower, gentler loop asks for less voltage).
-R_FACTORS = (2.0, 4.0, 10.0, 30.0, 100.0)
-#: Factors tried on one diagonal entry of Q: (index, factor).
-Q_STEPS = ((1, 2.0), (1, 4.0), (2, 2.0), (2, 4.0), (0, 0.5), (0, 2.0))
 #: Factors tried on every Ackermann pole (nearer the origin: slower, less voltage).
 POLE_FACTORS = (0.8, 0.6, 1.25)
 
@@ -46,25 +47,30 @@ class Advice:
 
 
 def candidates(request):
-    """The small changes of ``request`` to try, in order (a tuple of DesignRequest)."""
-    if request.K is not None:
-        return (DesignRequest(),)  # a given gain: the paper's LQR is the one alternative
-    if request.method == "acker":
-        poles = PAPER_POLES if request.poles is None else request.poles
-        return tuple(DesignRequest(method="acker", poles=tuple(f * complex(p) for p in poles))
-                     for f in POLE_FACTORS) + (DesignRequest(),)
-    Q = PAPER_Q_DIAGONAL if request.Q is None else request.Q
-    R = PAPER_R if request.R is None else request.R
-    out = [request.with_weights(R=R * f) for f in R_FACTORS]
-    for i, f in Q_STEPS:
-        q = list(Q)
-        q[i] *= f
-        out.append(request.with_weights(Q=q))
-    return tuple(out)
+    """The small changes of an Ackermann ``request`` to try, in order (a tuple of DesignRequest)."""
+    if request.method != "acker":
+        raise QubegenError(f"advice: the small-change search is for --method acker, got "
+                           f"{request.method!r} (weights are tuned: qubegen.tune.advice)")
+    poles = PAPER_POLES if request.poles is None else request.poles
+    return tuple(DesignRequest(method="acker", poles=tuple(f * complex(p) for p in poles))
+                 for f in POLE_FACTORS) + (DesignRequest(),)
+
+
+def requirement_checks(params, variant, lin, request, options):
+    """``(step metrics, the checks that failed)`` of ``request`` simulated as the failing run was.
+
+    The same nonlinear plant (:func:`qubegen.sim.closed_loop.plant_for`), and
+    ``options`` (noise, quantization, seed) of the failing run. Raises
+    QubegenError where the design cannot be computed.
+    """
+    _, spec = design_request(request, params, lin)
+    metrics = step_metrics(closed_loop(plant_for(params, variant), spec, options))
+    checks = check_requirements(metrics)
+    return metrics, {name: c for name, c in checks.items() if not c["pass"]}
 
 
 def advise(params, variant, lin, request, options):
-    """Search :func:`candidates` for a passing change; see the module docstring.
+    """Search :func:`candidates` of an Ackermann ``request`` for a passing change.
 
     Parameters
     ----------
@@ -74,7 +80,7 @@ def advise(params, variant, lin, request, options):
     lin : qubegen.model.linear.LinearModel
         The upright model the designs are computed on.
     request : DesignRequest
-        The request whose run failed.
+        The request whose run failed (``method="acker"``).
     options : qubegen.sim.simulate.SimOptions
         The failing run's options (the candidates run with the same).
 
@@ -82,29 +88,30 @@ def advise(params, variant, lin, request, options):
     -------
     Advice
     """
-    plant = plant_for(params, variant)
-    best = None  # (number of failed requirements, request, the failed checks)
+    best = None  # (the failed checks, request)
     tried = 0
     for candidate in candidates(request):
         try:
-            _, spec = design_request(candidate, params, lin)
+            _, failed = requirement_checks(params, variant, lin, candidate, options)
         except QubegenError:
             continue
         tried += 1
-        checks = check_requirements(step_metrics(closed_loop(plant, spec, options)))
-        failed = {name: c for name, c in checks.items() if not c["pass"]}
         if not failed:
             change = candidate.flags() or "the default design (no design flags)"
             return Advice(f"use `{change}`: simulated on the same plant with the same noise "
                           "and seed, it meets every requirement", candidate, tried)
         if best is None or len(failed) < len(best[0]):
             best = (failed, candidate)
-    return Advice(_no_fix_text(request, lin, params, best, tried), None, tried)
+    return Advice(no_fix_text(request, lin, params, best, tried), None, tried)
 
 
-def _no_fix_text(request, lin, params, best, tried):
-    """Why no small change was found: the requirement that still fails, and what limits it."""
-    text = f"no small change of the design was found that meets every requirement ({tried} tried"
+def no_fix_text(request, lin, params, best, tried, what="no small change of the design was found"):
+    """Why no change was found: ``what``, the requirement that still fails at best, what limits it.
+
+    ``best`` is ``(failed checks, request)`` of the best candidate (or None),
+    ``tried`` the number of designs simulated.
+    """
+    text = f"{what} that meets every requirement ({tried} tried"
     if best is None:
         return text + ")"
     failed, _ = best

@@ -225,8 +225,6 @@ class _Pipeline:
     def stage_robustness(self):
         from qubegen.robust.brief import robustness_brief
         r = self.result
-        if getattr(r.specs[r.primary], "K_i", None) is not None:
-            return "not analysed: the loop with the integrator of --method lqi is not modelled yet"
         try:
             brief = r.robustness = robustness_brief(self.params, r.variant, r.specs[r.primary])
         except QubegenError as exc:  # an unstable sampled-data loop has no margins

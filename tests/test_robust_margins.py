@@ -239,12 +239,6 @@ def test_an_unstable_loop_has_no_margins(case):
         loop_for(case["params"], VARIANT, case["spec"], input_delay=-1)
 
 
-def test_integral_action_is_refused_rather_than_analysed_without_its_integrator(case):
-    from dataclasses import replace
-    with pytest.raises(QubegenError, match="integral action"):
-        loop_for(case["params"], VARIANT, replace(case["spec"], K_i=-1.0))
-
-
 def test_report_json_and_text(case):
     report = robustness_report(case["params"], VARIANT, case["spec"])
     data = json.loads(json.dumps(report.to_json(), allow_nan=False))

@@ -105,7 +105,8 @@ def _margin_rows(m, ks):
                if math.isfinite(m.delay_margin_exact_s) else ") |"),
             f"| disk margin | alpha {_fmt(disk.alpha)}: gain {_fmt(disk.gain_range[0])} .. "
             f"{_fmt(disk.gain_range[1])} and phase +-{_fmt(disk.phase_deg)} deg together |",
-            f"| every gain of K off by up to (any combination) | {100 * ks.radius_inf:.3g} % |"]
+            f"| every gain of K{' and K_i' if len(ks.intervals) > 4 else ''} off by up to "
+            f"(any combination) | {100 * ks.radius_inf:.3g} % |"]
 
 
 def _monte_carlo_lines(mc):

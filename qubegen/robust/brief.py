@@ -143,8 +143,8 @@ def robustness_brief(params, variant, spec, seed=0, workers=None, cache_dir=None
         if isinstance(cached, RobustnessBrief):
             return RobustnessBrief(cached.margins, cached.k_sensitivity, cached.monte_carlo,
                                    cached.figures, cached.note, cached=True)
-    except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError):
-        pass  # absent or unreadable: computed again
+    except Exception:  # noqa: BLE001 -- absent, truncated or damaged: pickle raises
+        pass  # any of a dozen types on bad bytes, and a cache entry is never worth a crash
     brief = _compute(params, variant, spec, seed, workers)
     if brief.monte_carlo is not None:  # not a brief that lacks a run for a passing reason
         try:

@@ -2,24 +2,27 @@
 
 The paper warns that "the stability of the system is sensitive to small
 changes in the values in state gain matrix" without a number; these are the
-numbers. With the relative change ``K_i -> K_i (1 + delta_i)`` the closed
-loop's characteristic polynomial is affine in ``delta`` (``u = -K f`` enters
-through the rank-one ``B_0 K M``), and by the matrix determinant lemma a pole
-sits at ``z`` on the unit circle exactly where
+numbers. With the relative change ``k_i -> k_i (1 + delta_i)`` of the
+entries ``k`` of the loop's gain (the four of ``K`` and, with integral
+action, ``K_i`` as a fifth, labelled ``"K_i"``: the integrator's gain is as
+much a number of the C as the others) the closed loop's characteristic
+polynomial is affine in ``delta`` (``u = -k f`` enters through the rank-one
+``B_0 k M``), and by the matrix determinant lemma a pole sits at ``z`` on
+the unit circle exactly where
 
-.. math:: 1 + \\sum_i \\delta_i K_i g_i(z) = 0,
+.. math:: 1 + \\sum_i \\delta_i k_i g_i(z) = 0,
    \\qquad g(z) = M (z I - A_{cl})^{-1} B_0
 
 (:meth:`qubegen.robust.loop.SampledLoop.feature_response`, from the stable
 nominal closed loop). So:
 
 * **one gain at a time**: with only ``delta_i``, the condition needs
-  ``K_i g_i(z)`` real, and then ``delta_i = -1 / (K_i g_i)``; the stable
+  ``k_i g_i(z)`` real, and then ``delta_i = -1 / (k_i g_i)``; the stable
   interval of scalings ``1 + delta_i`` around 1 is bounded by the nearest
   such values on each side (:func:`qubegen.robust.margins.real_crossings`);
 * **any direction**: at each frequency the condition is two real linear
   equations in ``delta`` (its real and imaginary parts), ``a . delta = -1``,
-  ``b . delta = 0`` with ``a + j b = K * g(z)``. Their smallest solution is
+  ``b . delta = 0`` with ``a + j b = k * g(z)``. Their smallest solution is
   closed-form: in the 2-norm ``1 / |a_perp|`` (``a_perp``: ``a`` minus its
   projection on ``b``), in the max-norm ``max_i |b_i| / sum_k |a_i b_k - a_k
   b_i|`` (LP duality: the dual optimum lies on a ray orthogonal to a column
@@ -34,7 +37,6 @@ import math
 import numpy as np
 import scipy.optimize
 
-from qubegen.robust.loop import GAIN_NAMES
 from qubegen.robust.margins import ZERO_SCALE, frequency_grid, json_number, real_crossings, \
     require_stable, stable_interval
 
@@ -46,14 +48,15 @@ class GainInterval:
     Attributes
     ----------
     name : str
-        ``"K_theta"``, ``"K_alpha"``, ``"K_theta_dot"`` or ``"K_alpha_dot"``.
+        ``"K_theta"``, ``"K_alpha"``, ``"K_theta_dot"``, ``"K_alpha_dot"`` or
+        (integral action) ``"K_i"``.
     nominal : float
         The entry of K.
     scale : tuple of float
-        ``(s_lower, s_upper)``: stable for ``K_i s`` with ``s_lower < s < s_upper``
-        (``-inf``/``inf`` where no bound exists).
+        ``(s_lower, s_upper)``: stable for the entry times ``s`` with
+        ``s_lower < s < s_upper`` (``-inf``/``inf`` where no bound exists).
     gains : tuple of float
-        The same interval as values of ``K_i`` (ordered low to high).
+        The same interval as values of the entry (ordered low to high).
     frequencies : tuple of float
         Where a pole reaches the unit circle at each end, rad/s (``nan`` if unbounded).
     """
@@ -79,11 +82,12 @@ class KSensitivity:
     Attributes
     ----------
     intervals : tuple of GainInterval
-        One per entry of K.
+        One per entry of K, then one for ``K_i`` with integral action.
     radius_2 : float
         Smallest ``||delta||_2`` (relative changes) that destabilises.
     direction_2 : tuple of float
-        That ``delta``: ``K (1 + delta)`` has a pole on the unit circle.
+        That ``delta`` (one entry per interval): ``K (1 + delta)`` has a pole
+        on the unit circle.
     frequency_2 : float
         Where that pole is, rad/s.
     radius_inf : float
@@ -111,10 +115,10 @@ class KSensitivity:
 
 
 def gain_intervals(loop, grid=None):
-    """The :class:`GainInterval` of each entry of K for a stable loop."""
+    """The :class:`GainInterval` of each entry of the loop's gain (K, then K_i) for a stable loop."""
     require_stable(loop)
     out = []
-    for i, name in enumerate(GAIN_NAMES):
+    for i, name in enumerate(loop.gain_names):
         k_i = float(loop.K[i])
         found = []
         if k_i != 0.0:
@@ -124,7 +128,8 @@ def gain_intervals(loop, grid=None):
                 if value != 0.0:
                     scale = 1.0 - 1.0 / value  # s = 1 + delta
                     # at theta = 0 an exact s = 0 (the arm's pole at z = 1 without
-                    # K_theta) comes out as rounding; keep it exact
+                    # K_theta, the integrator's without K_i) comes out as rounding;
+                    # keep it exact
                     found.append((theta / loop.Ts, 0.0 if abs(scale) < ZERO_SCALE else scale))
         lower, upper = stable_interval([s for _, s in found], centre=1.0)
         where = {s: w for w, s in found}
@@ -138,7 +143,7 @@ def gain_intervals(loop, grid=None):
 
 
 def _parts(loop, theta):
-    """``a, b`` (real, imaginary parts of ``K * g``), shape (n, 4) each."""
+    """``a, b`` (real, imaginary parts of ``K * g``), shape (n, entries of K) each."""
     kg = loop.feature_response(theta) * loop.K[None, :]
     return np.real(kg), np.imag(kg)
 

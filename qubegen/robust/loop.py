@@ -21,9 +21,21 @@ alpha - pi, theta_dot, alpha_dot]``):
   ``v_k = a v_{k-1} + b (y_k - y_{k-1})`` on each angle, realised with the
   state ``s_k = v_k - b y_k``, ``s_{k+1} = a s_k + b (a - 1) y_k``, so
   ``v_k = s_k + b y_k`` (one state per angle: the minimal realisation);
+* integral action (``spec.K_i``, ``--method lqi``): the controller's
+  integrator ``z_{k+1} = z_k + Ts theta_k`` (forward Euler on the measured
+  arm angle, :mod:`qubegen.controller.reference` step 7), one more state;
 * control: ``u_k = -K f_k`` with the features ``f_k = [theta_k - theta_r,
   alpha_k - pi, v_theta_k, v_alpha_k] = M xi_k`` (the reference and the wrap
-  do not enter a small-signal loop), ``xi = [x, s, delay line]``.
+  do not enter a small-signal loop), and with integral action the fifth
+  feature ``z_k`` with the fifth gain ``K_i``: ``u_k = -K f_k - K_i z_k``;
+  ``xi = [x, s, z, delay line]``.
+
+So with integral action ``L(z)`` gains ``K_i Ts / (z - 1)`` (``z`` here the
+transform variable) acting on the sampled ``theta``, a second pole at
+``z = 1`` beside the arm's. The integrator's anti-windup (it stops while the output
+saturates) and its clamp are inactive in a small-signal loop, and the
+reference's feed into ``z`` (``spec.integral_feed``) is on the reference
+path only: neither is in the loop.
 
 Breaking the loop at the plant input (``w`` in, ``u`` out), the return ratio
 is ``L(z) = K M (z I - A_0)^{-1} B_0`` with ``A_0`` the open loop, and the
@@ -43,8 +55,10 @@ from qubegen.design.dlqr import zoh_discretize
 from qubegen.errors import QubegenError
 from qubegen.model.linear import LinearModel, linear_model
 
-#: Names of the four gains, in the order of ``K``.
+#: Names of the four state gains, in the order of ``K``.
 GAIN_NAMES = ("K_theta", "K_alpha", "K_theta_dot", "K_alpha_dot")
+#: Name of the integrator's gain, the loop's fifth gain with integral action.
+INTEGRAL_GAIN_NAME = "K_i"
 #: Largest extra plant-input delay, in samples, a loop is built with.
 MAX_INPUT_DELAY = 1000
 
@@ -61,10 +75,11 @@ class SampledLoop:
         Open loop (plant, filter states, delay line) with the plant input ``w`` open.
     B0 : numpy.ndarray, shape (n, 1)
         Where ``w`` enters.
-    M : numpy.ndarray, shape (4, n)
-        The features ``f = M xi`` the gain multiplies (``u = -K f``).
-    K : numpy.ndarray, shape (4,)
-        The controller's gain.
+    M : numpy.ndarray, shape (m, n)
+        The features ``f = M xi`` the gain multiplies (``u = -K f``); ``m``
+        is 4, or 5 with integral action (the fifth feature is ``z``).
+    K : numpy.ndarray, shape (m,)
+        The controller's gain: ``K``, then ``K_i`` with integral action.
     Ts : float
         Sample time in seconds.
     filter : tuple of float
@@ -97,13 +112,29 @@ class SampledLoop:
         """Number of states of the loop."""
         return self.A0.shape[0]
 
+    @property
+    def integral(self):
+        """True if the loop has the controller's integrator (a fifth gain ``K_i``)."""
+        return self.K.size == _NX + 1
+
+    @property
+    def gain_names(self):
+        """The names of the entries of ``K``: :data:`GAIN_NAMES`, then ``K_i`` with integral action."""
+        return GAIN_NAMES + ((INTEGRAL_GAIN_NAME,) if self.integral else ())
+
+    @property
+    def core_order(self):
+        """States before the delay line: plant, filters and, with integral action, ``z``."""
+        return _NX + 2 + int(self.integral)
+
     def closed_loop(self, K=None, gain=1.0):
         """``A_0 - gain B_0 K M``: the closed loop with the gain ``K`` (default the loop's) times ``gain``.
 
+        ``K`` has the loop's entries (``K_i`` last with integral action).
         ``gain`` may be complex (a constant complex factor in the loop, as
         the disk margin's ``F``); the matrix is then complex.
         """
-        K = self.K if K is None else np.asarray(K, dtype=float).reshape(4)
+        K = self.K if K is None else np.asarray(K, dtype=float).reshape(self.K.size)
         return self.A0 - gain * (self.B0 @ (K @ self.M)[None, :])
 
     def feature_response(self, theta):
@@ -116,8 +147,8 @@ class SampledLoop:
 
         Returns
         -------
-        numpy.ndarray, complex, shape (len(theta), 4)
-            Column ``i`` times ``K[i]`` is the loop broken at gain ``i``
+        numpy.ndarray, complex, shape (len(theta), m)
+            One column per entry of ``K``; column ``i`` times ``K[i]`` is the loop broken at gain ``i``
             with the rest closed: ``1 + delta K[i] g_i = 0`` where scaling
             ``K[i]`` by ``1 + delta`` puts a closed-loop pole on the unit circle.
         """
@@ -174,13 +205,14 @@ class SampledLoop:
             a_d, b_1 = late_phi @ early_phi, late_phi @ early
         else:
             a_d, b_1 = late_phi, np.zeros((_NX, 1))
-        n = _NX + 2 + m + 1
+        core = self.core_order                                  # plant, filters, z
+        n = core + m + 1
         a_cl = np.zeros((n, n))
-        a_cl[:_NX + 2, :_NX + 2] = self.A0[:_NX + 2, :_NX + 2]
+        a_cl[:core, :core] = self.A0[:core, :core]
         a_cl[:_NX, :_NX] = a_d
         gain_row = np.zeros(n)
-        gain_row[:_NX + 2] = -(self.K @ self.M[:, :_NX + 2])   # w_k = -K f_k
-        line = _NX + 2                                          # e_j = w_{k-j}, j = 1 .. m+1
+        gain_row[:core] = -(self.K @ self.M[:, :core])          # w_k = -K f_k
+        line = core                                             # e_j = w_{k-j}, j = 1 .. m+1
         a_cl[line] = gain_row
         for j in range(1, m + 1):
             a_cl[line + j, line + j - 1] = 1.0
@@ -212,7 +244,8 @@ def sampled_loop(lin, spec, input_delay=0):
     lin : qubegen.model.linear.LinearModel
         Linearized at ``"upright"``.
     spec : qubegen.controller.spec.ControllerSpec
-        Gain, ``Ts``, filter cut-off and discretization.
+        Gain, ``Ts``, filter cut-off and discretization; with ``K_i``, the
+        loop has the integrator and ``K_i`` as its fifth gain.
     input_delay : int
         Extra samples of delay between the controller and the plant (default 0,
         as :func:`qubegen.sim.simulate.simulate` runs).
@@ -224,54 +257,62 @@ def sampled_loop(lin, spec, input_delay=0):
     Raises
     ------
     QubegenError
-        For a model not at upright, a spec that is not a ControllerSpec or has
-        integral action (its integrator is not in this loop), or a bad
-        ``input_delay``.
+        For a model not at upright, a spec that is not a ControllerSpec, or a
+        bad ``input_delay``.
     """
     if not isinstance(lin, LinearModel) or lin.at != "upright":
         raise QubegenError("lin: expected a LinearModel linearized at 'upright'")
     if not isinstance(spec, ControllerSpec):
         raise QubegenError(f"spec: expected a ControllerSpec, got {type(spec).__name__}")
-    if getattr(spec, "K_i", None) is not None:
-        # margins without the integrator would be of another loop than the one that runs
-        raise QubegenError("spec: expected a controller without integral action (the "
-                           "integrator of --method lqi is not in the analysed loop yet), got "
-                           f"K_i = {spec.K_i!r}")
     if isinstance(input_delay, bool) or not isinstance(input_delay, (int, np.integer)) \
             or not 0 <= input_delay <= MAX_INPUT_DELAY:
         raise QubegenError(f"input_delay: expected an integer 0 .. {MAX_INPUT_DELAY} samples, "
                            f"got {input_delay!r}")
     d = int(input_delay)
+    integral = spec.K_i is not None
     a_d, b_d = zoh_discretize(lin.A, lin.B, spec.Ts)
     a, b = filter_coefficients(spec)
     C = np.asarray(lin.C, dtype=float)
-    n = _NX + 2 + d
+    core = _NX + 2 + int(integral)                  # plant, filters, integrator
+    n = core + d
     A0 = np.zeros((n, n))
     B0 = np.zeros((n, 1))
     A0[:_NX, :_NX] = a_d
     A0[_NX:_NX + 2, :_NX] = b * (a - 1.0) * C     # s_{k+1} = a s_k + b (a - 1) y_k
     A0[_NX:_NX + 2, _NX:_NX + 2] = a * np.eye(2)
+    if integral:                                    # z_{k+1} = z_k + Ts theta_k
+        A0[_NX + 2, :_NX] = spec.Ts * C[0]
+        A0[_NX + 2, _NX + 2] = 1.0
     if d == 0:
         B0[:_NX] = b_d
     else:
         # delay line: e1 <- w, e_j <- e_{j-1}; the plant is driven by e_d = w_{k-d}
-        first = _NX + 2
-        B0[first, 0] = 1.0
+        B0[core, 0] = 1.0
         for j in range(1, d):
-            A0[first + j, first + j - 1] = 1.0
-        A0[:_NX, first + d - 1] = b_d[:, 0]
-    M = np.zeros((4, n))
+            A0[core + j, core + j - 1] = 1.0
+        A0[:_NX, core + d - 1] = b_d[:, 0]
+    M = np.zeros((_NX + int(integral), n))
     M[0:2, :_NX] = C                                # theta, alpha - pi
     M[2:4, :_NX] = b * C                            # v = s + b y
     M[2:4, _NX:_NX + 2] = np.eye(2)
+    if integral:
+        M[4, _NX + 2] = 1.0                         # z, times K_i
+    return SampledLoop(A0=A0, B0=B0, M=M, K=np.array(spec.K + ((spec.K_i,) if integral else ()),
+                                                     dtype=float),
+                       Ts=spec.Ts, filter=(a, b), input_delay=d,
+                       description=_description(lin, spec, d),
+                       plant=(np.array(lin.A, dtype=float), np.array(lin.B, dtype=float)))
+
+
+def _description(lin, spec, d):
+    """The loop's one line for reports: model, sampling, filters, integrator, timing."""
     timing = ("u_k from y_k, held over [t_k, t_k+1) (no computational delay)" if d == 0 else
               f"u_k from y_k, applied {d} sample{'s' if d > 1 else ''} late")
-    description = (f"'{lin.variant}' upright linearization, ZOH at Ts = {spec.Ts:g} s, "
-                   f"{spec.discretization} velocity filters (omega_f = {spec.omega_f:g} rad/s), "
-                   f"{timing}")
-    return SampledLoop(A0=A0, B0=B0, M=M, K=np.array(spec.K, dtype=float), Ts=spec.Ts,
-                       filter=(a, b), input_delay=d, description=description,
-                       plant=(np.array(lin.A, dtype=float), np.array(lin.B, dtype=float)))
+    integrator = ("" if spec.K_i is None else
+                  ", forward-Euler integrator of theta (K_i Ts / (z - 1))")
+    return (f"'{lin.variant}' upright linearization, ZOH at Ts = {spec.Ts:g} s, "
+            f"{spec.discretization} velocity filters (omega_f = {spec.omega_f:g} rad/s)"
+            f"{integrator}, {timing}")
 
 
 def loop_for(params, variant, spec, input_delay=0):

@@ -27,6 +27,8 @@ class RobustnessReport:
         The model variant linearized.
     K : tuple of float
         The controller's gain.
+    K_i : float or None
+        Its integral gain (``--method lqi``), in V/(rad s); None without.
     loop : str
         What loop was analysed (model, sampling, filters, timing).
     input_delay : int
@@ -42,6 +44,7 @@ class RobustnessReport:
     input_delay: int
     margins: Margins
     k_sensitivity: KSensitivity
+    K_i: float = None
 
     def to_json(self):
         """The ``--json`` dict of the report.
@@ -51,7 +54,8 @@ class RobustnessReport:
         upper gain margin, for example) are ``None``.
         """
         out = {"parameter_set": self.parameter_set, "variant": self.variant,
-               "K": list(self.K), "loop": self.loop, "input_delay_samples": self.input_delay}
+               "K": list(self.K), "K_i": self.K_i, "loop": self.loop,
+               "input_delay_samples": self.input_delay}
         out.update(self.margins.to_json())
         out["k_sensitivity"] = self.k_sensitivity.to_json()
         return out
@@ -82,7 +86,8 @@ def robustness_report(params, variant, spec, input_delay=0):
     loop = loop_for(params, variant, spec, input_delay)
     return RobustnessReport(parameter_set=params.name, variant=variant, K=tuple(spec.K),
                             loop=loop.description, input_delay=loop.input_delay,
-                            margins=loop_margins(loop), k_sensitivity=k_sensitivity(loop))
+                            margins=loop_margins(loop), k_sensitivity=k_sensitivity(loop),
+                            K_i=spec.K_i)
 
 
 def _number(value, digits=4):
@@ -117,7 +122,10 @@ def format_robustness(report):
     lines = [
         f"Robustness of the sampled-data loop ({report.parameter_set}, variant {report.variant})",
         f"  loop: {report.loop}",
-        "  K = [" + ", ".join(f"{k:.6g}" for k in report.K) + "]  (u = -K (x - x_r))",
+        "  K = [" + ", ".join(f"{k:.6g}" for k in report.K) + "]  (u = -K (x - x_r))"
+        if report.K_i is None else
+        "  K = [" + ", ".join(f"{k:.6g}" for k in report.K) + f"], K_i = {report.K_i:.6g}  "
+        "(u = -K (x - x_r) - K_i z, z_k+1 = z_k + Ts (theta_k - theta_r))",
         "Margins at the plant input",
         f"  gain margin   {_number(lower)} .. {_number(upper)} x the loop gain "
         f"({_db(lower) or '-'} / {_db(upper) or 'none'}; at {_number(w_lower)} / "
@@ -130,7 +138,8 @@ def format_robustness(report):
         f"  disk margin   alpha = {_number(disk.alpha)}: gain {_number(disk.gain_range[0])} .. "
         f"{_number(disk.gain_range[1])} and phase +-{_number(disk.phase_deg)} deg together "
         f"(peak of |S - 1/2| at {_number(disk.frequency)} rad/s)",
-        "Gain sensitivity: one entry of K scaled, the others fixed",
+        "Gain sensitivity: one entry of K" + ("" if report.K_i is None else " (or K_i)")
+        + " scaled, the others fixed",
         f"  {'gain':<12} {'nominal':>10}  {'stable scaling':>20}  {'stable values':>24}",
     ]
     for interval in ks.intervals:
@@ -138,7 +147,8 @@ def format_robustness(report):
         gains = f"{_number(interval.gains[0])} .. {_number(interval.gains[1])}"
         lines.append(f"  {interval.name:<12} {interval.nominal:>10.4g}  {scale:>20}  {gains:>24}")
     lines += [
-        "Smallest change of K that destabilises (relative, any direction)",
+        "Smallest change of K" + ("" if report.K_i is None else " and K_i")
+        + " that destabilises (relative, any direction)",
         f"  every gain off by up to {100 * ks.radius_inf:.3g} % stays stable (max-norm); at that "
         "size: delta = [" + ", ".join(f"{100 * d:+.3g}" for d in ks.direction_inf) + "] % "
         f"(pole on the circle at {_number(ks.frequency_inf)} rad/s)",

@@ -220,7 +220,7 @@ def _add_design(p):
     p.add_argument("--method", choices=("lqr", "acker", "dlqr", "lqi"), default="lqr",
                    help="design method (default: lqr with the paper's weights (31)); lqi: LQR "
                         "with integral action on the arm error")
-    p.add_argument("--Q", metavar="q1,q2,q3,q4",
+    p.add_argument("--Q", metavar="q1,q2,q3,q4[,qi]",
                    help="diagonal of Q (default: 15,4,0.5,0.2); with lqi a fifth entry weighs "
                         "the integral z (default: 10)")
     p.add_argument("--R", metavar="r", help="input weight R (default: 1)")

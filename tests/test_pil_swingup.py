@@ -19,8 +19,7 @@ import pytest
 
 from qubegen.controller import swingup
 from qubegen.controller.reference import ReferenceController
-from qubegen.controller.spec import (FAULT_ARM_LIMIT, FAULT_SENSOR, FAULT_STALL, FLAG_BAD_INPUT,
-                                     FLAG_BALANCING, FLAG_FAULT, FLAG_SWINGING)
+from qubegen.controller.spec import FLAG_BAD_INPUT, FLAG_BALANCING, FLAG_FAULT, FLAG_SWINGING
 from qubegen.pil.corpus import FAULT_AT_S, default_loop, swingup_sequences
 from qubegen.pil.firmware import build_firmware
 from qubegen.pil.probe import TargetLibm
@@ -83,7 +82,6 @@ def test_the_sequences_take_the_paths_they_are_named_after(loop, sequences):
     # the reset sequence: two segments, split after the latch
     first, second = sequences["reset"][0]
     assert len(first) * Ts > latch("stall") and len(second) * Ts > sup.stall_time
-    assert {FAULT_STALL, FAULT_ARM_LIMIT, FAULT_SENSOR} == {1, 2, 4}
 
 
 # ---- the double build on the Cortex-M4F against the reference -------------

@@ -9,6 +9,8 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 from qubegen.cli import main
 from qubegen.report.outputs import MANIFEST_NAME
 
@@ -131,6 +133,25 @@ def test_the_report_has_the_robustness_section_and_a_warm_run_reads_it_from_the_
     assert fresh.figures == again.robustness.figures
     assert fresh.monte_carlo.metrics.tobytes() == again.robustness.monte_carlo.metrics.tobytes()
 
+
+
+@pytest.mark.parametrize("damage", [b"\x80\xfc", b"\x80\x04\x8c\x02\xff\xfe.", None])
+def test_a_damaged_cache_entry_is_computed_again(tmp_path, damage):
+    """Bad pickle bytes raise ValueError, UnicodeDecodeError ...: never a crash, a recomputation."""
+    from qubegen.model.params import load_parameters
+    from qubegen.robust.brief import robustness_brief
+    from qubegen.controller.from_design import spec_from_design
+    from qubegen.design.gain import design
+    from qubegen.model.linear import linear_model
+    params = load_parameters()
+    lin = linear_model(params, "quanser", "upright")
+    spec = spec_from_design(design(lin.A, lin.B, "lqr"), params, "quanser")
+    first = robustness_brief(params, "quanser", spec, cache_dir=tmp_path)
+    (entry,) = tmp_path.glob("*.pickle")
+    entry.write_bytes(entry.read_bytes()[:100] if damage is None else damage)  # None: truncated
+    again = robustness_brief(params, "quanser", spec, cache_dir=tmp_path)
+    assert not again.cached and again.margins == first.margins
+    assert robustness_brief(params, "quanser", spec, cache_dir=tmp_path).cached  # rewritten
 
 def test_a_reused_folder_keeps_only_the_last_run(tmp_path, capsys):
     out = tmp_path / "o"

@@ -81,7 +81,7 @@ def test_the_law_enters_the_hash():
 
 @pytest.mark.parametrize("change, message", [
     ({"fall_window": math.radians(19.0)}, r"^supervisor\.fall_window: expected at least the "
-                                          r"catch window"),
+                                          r"balance window"),
     ({"fall_window": 4.0}, r"^fall_window: expected at most pi rad"),
     ({"catch_window": math.radians(21.0)}, r"^supervisor\.catch_window: expected at most the "
                                            r"balance window"),

@@ -50,7 +50,7 @@ class DesignRequest:
                                    or self.poles):
             raise DesignError("--K: a given gain excludes --method/--Q/--R/--poles")
         if self.method == "acker" and (self.Q is not None or self.R is not None):
-            raise DesignError("--Q/--R: weights are for --method lqr or dlqr, not acker")
+            raise DesignError("--Q/--R: weights are for --method lqr, dlqr or lqi, not acker")
         if self.method != "acker" and self.poles is not None:
             raise DesignError(f"--poles: poles are for --method acker, not {self.method}")
         sizes = (4, 5) if self.method == "lqi" else (4,)

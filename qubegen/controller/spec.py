@@ -160,7 +160,7 @@ MAX_COUNT = 65534
 class SupervisorSpec:
     """The whole controller's part beyond balancing: swing-up, catch and faults.
 
-    The catch from swing-up is ``catch_window`` (the law's 15 degrees), an
+    The catch from swing-up is ``catch_window`` (the law's 17 degrees), an
     upright start balances within the spec's ``window`` (the paper's 20 degrees); see
     :mod:`qubegen.controller.supervisor` for what each number does and why
     its default is what it is. All angles in rad, speeds in rad/s, times in s.
@@ -178,7 +178,7 @@ class SupervisorSpec:
     catch_window : float or None
         Swinging goes to balancing when ``|wrap(alpha - pi)| <= catch_window``
         (``QUBE_CATCH_WINDOW``), at most the balance window ``window``; None
-        (default) is the law's proposal ``swingup.catch_enter`` (15 degrees).
+        (default) is the law's proposal ``swingup.catch_enter`` (17 degrees).
         A start inside ``window`` (no swing-up yet) balances at once.
     fall_window : float
         Hysteresis: balancing goes back to swing-up when
@@ -243,7 +243,7 @@ class SupervisorSpec:
             raise ParameterError(f"supervisor.catch_window: expected at most the balance window "
                                  f"(window = {window!r} rad), got {self.catch_window!r}")
         if self.fall_window < window:
-            raise ParameterError(f"supervisor.fall_window: expected at least the catch window "
+            raise ParameterError(f"supervisor.fall_window: expected at least the balance window "
                                  f"(window = {window!r} rad), got {self.fall_window!r}")
         for name in ("stall_time", "sensor_timeout"):
             count = sample_count(getattr(self, name), Ts)

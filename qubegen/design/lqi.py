@@ -143,7 +143,11 @@ def sampled_loop(A, B, K, K_i, Ts):
 
     ``x_{k+1} = A_d x_k + B_d u_k``, ``z_{k+1} = z_k + Ts theta_k`` and
     ``u_k = -K x_k - K_i z_k`` (the controller's arithmetic without its
-    velocity filters and saturation).
+    velocity filters and saturation). A necessary check only: the design
+    layer knows nothing of the controller's filters, so a gain that this
+    loop accepts may still be too fast for them (``--Q 15,4,0.5,0.2,1e12``
+    passes here, ``K_i = -1e6``, and falls in ``qubegen simulate``); the
+    simulation and ``qubegen robustness`` run the loop with its filters.
 
     Parameters
     ----------

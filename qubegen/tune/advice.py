@@ -12,7 +12,7 @@ nonlinear plant, noise, quantization and seed:
 paper's Section 5 passes there. Otherwise the advice says that none were
 found and what limits the design (:func:`qubegen.sim.advice.no_fix_text`).
 
-It costs a tuning, some 5-15 s on a 2-core machine; only a failing design
+It costs a tuning, some 6-15 s on a 2-core machine; only a failing design
 pays it. Pole placement (``--method acker``) keeps the fast search of its
 poles (:func:`qubegen.sim.advice.advise`): there are no weights to tune.
 """

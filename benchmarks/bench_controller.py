@@ -6,10 +6,12 @@ Prints one table:
   and float): a small driver compiled in a temporary folder, the controller
   in its own translation unit (no LTO, so the call cannot be dropped), the
   outputs summed into a ``volatile``; inputs cycle through 1024 angles near
-  upright;
+  upright, for the balance-only controller (``--balance-only``) and the
+  whole one balancing, and near hanging for the whole one swinging up (its
+  every step the swing-up law: checked to stay in swing-up, no fault);
 * the cffi call overhead per step: ``CController.step``, the bare
   ``lib.qube_ctrl_step`` and a no-op cffi function of the same signature;
-* ``.text`` of ``qube_controller.o`` (``size -A``) and ``sizeof(qube_ctrl_t)``;
+* ``.text`` of ``qube_controller.o`` (``size -A``) and ``sizeof(qube_ctrl_t)``, both builds;
 * 10 s of closed loop at 1 kHz, side by side: the whole loop in C
   (:mod:`qubegen.sim.sil`), a hand-written C RK4 + controller loop (the peer),
   the Python-stepped simulator with the C controller and with the Python
@@ -58,7 +60,7 @@ from qubegen.design.gain import design
 from qubegen.model.linear import linear_model
 from qubegen.model.params import PARAMETER_NAMES, load_parameters
 from qubegen.sim.simulate import ENCODER_QUANTUM, SimOptions, period_map, simulate
-from qubegen.controller.from_design import spec_from_design
+from qubegen.controller.from_design import balance_only, spec_from_design
 from qubegen.sim.closed_loop import plant_for
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -99,7 +101,7 @@ int main(void)
 
     for (k = 0; k < N_INPUTS; ++k) {
         theta[k] = (qube_real_t)(0.002 * (double)(k %% 37) - 0.036);
-        alpha[k] = (qube_real_t)(3.141592653589793 + 0.001 * (double)(k %% 53) - 0.026);
+        alpha[k] = (qube_real_t)(%(alpha)s + 0.001 * (double)(k %% 53) - 0.026);
     }
     qube_ctrl_init(&c);
     start = seconds();
@@ -211,12 +213,17 @@ def text_size(source, include_dir, out):
     return int(re.search(r"^\.text\s+(\d+)", listing, re.MULTILINE).group(1))
 
 
-def controller_in_c(spec, real, work):
+#: The controller's inputs: angles near upright (balancing) or near hanging
+#: (the whole controller swings: the swing-up law, its sin and cos, every step).
+MODES = {"balancing": "3.141592653589793", "swinging": "0.5"}
+
+
+def controller_in_c(spec, real, work, mode="balancing"):
     """(ns per step over 10^7 steps, sizeof(qube_ctrl_t), .text bytes) for one real type."""
-    folder = work / real
+    folder = work / f"{real}_{mode}_{'whole' if spec.supervisor else 'balance'}"
     header, source = render_controller(spec, folder, real)
     driver = folder / "driver.c"
-    driver.write_text(_CONTROLLER_DRIVER % {"steps": CONTROLLER_STEPS})
+    driver.write_text(_CONTROLLER_DRIVER % {"steps": CONTROLLER_STEPS, "alpha": MODES[mode]})
     ns, size = compile_and_run([driver, source], folder, folder / "driver").split()
     return float(ns), int(size), text_size(source, folder, folder / "qube_controller.o")
 
@@ -307,11 +314,15 @@ def main():
     with tempfile.TemporaryDirectory(prefix="qubegen_bench_") as tmp:
         work = Path(tmp)
         for real in ("double", "float"):
-            ns, size, text = controller_in_c(spec, real, work)
-            rows.append((f"qube_ctrl_step in a C loop, {real} (10^7 steps)", f"{ns:.2f} ns/step",
-                         ""))
-            rows.append((f"  .text of qube_controller.o, {real}", f"{text} B",
-                         f"sizeof(qube_ctrl_t) = {size} B"))
+            for label, build, mode in (("balance-only", balance_only(spec), "balancing"),
+                                       ("whole, balancing", spec, "balancing"),
+                                       ("whole, swinging", spec, "swinging")):
+                ns, size, text = controller_in_c(build, real, work, mode)
+                rows.append((f"qube_ctrl_step in a C loop, {real}, {label} (10^7 steps)",
+                             f"{ns:.2f} ns/step", ""))
+                if mode == "balancing":
+                    rows.append((f"  .text of qube_controller.o, {real}, {label.split(',')[0]}",
+                                 f"{text} B", f"sizeof(qube_ctrl_t) = {size} B"))
         overheads = cffi_overheads(spec, work, args.repeat)
         for label, ns in overheads.items():
             rows.append((f"from Python: {label}", f"{ns:.0f} ns/call",

@@ -8,7 +8,10 @@ QUBE_ARM_LIMIT. Printed beside QuanserComponents.jl's published figures.
 
 Run from the repository root: ``python benchmarks/bench_swingup.py [--runs N] [--seed S]``
 (the seed draws both the parameter sets and the noise sequence; the
-published numbers are for seeds 0, 1 and 2).
+published numbers are for seeds 0, 1 and 2). ``--v-max V`` derives the law
+for another swing-up cap; ``--around-default`` draws every parameter +-10 %
+around the default set instead, its (the paper's) damping too, as
+``qubegen montecarlo --start hanging --spread 0.1`` does.
 """
 import argparse
 import os
@@ -17,7 +20,8 @@ import time
 
 import numpy as np
 
-from qubegen.controller.from_design import spec_from_design
+from qubegen.controller.from_design import balance_only, spec_from_design, with_supervisor
+from qubegen.controller.swingup import SWINGUP_V_MAX
 from qubegen.design.gain import design
 from qubegen.model.linear import linear_model
 from qubegen.model.params import PARAMETER_NAMES, load_parameters
@@ -41,19 +45,29 @@ def main():
     parser.add_argument("--runs", type=int, default=1000, help="pendulums (default: 1000)")
     parser.add_argument("--seed", type=int, default=0,
                         help="draw of the parameter sets and of the noise (default: 0)")
+    parser.add_argument("--v-max", type=float, default=SWINGUP_V_MAX,
+                        help="QUBE_SWINGUP_V_MAX in V, the law derived for it (default: 10)")
+    parser.add_argument("--around-default", action="store_true",
+                        help="every parameter +-10 %% around the default set, its damping too "
+                             "(qubegen montecarlo --start hanging --spread 0.1)")
     args = parser.parse_args()
-    if args.runs < 1 or args.seed < 0:
-        parser.error("--runs: expected an integer >= 1 and --seed an integer >= 0")
+    if args.runs < 1 or args.seed < 0 or not 0 < args.v_max <= 15:
+        parser.error("--runs: expected an integer >= 1, --seed an integer >= 0 and --v-max "
+                     "in (0, 15] V")
     params = load_parameters()
     lin = linear_model(params, "quanser", "upright")
-    spec = spec_from_design(design(lin.A, lin.B, "lqr"), params, "quanser")
+    spec = with_supervisor(balance_only(spec_from_design(design(lin.A, lin.B, "lqr"), params,
+                                                         "quanser")), params, v_max=args.v_max)
     options = SimOptions(x0=HANGING, step_size=0.0, seed=args.seed)
-    sets = parameter_sets(params, args.runs, seed=args.seed)
+    sets = (sil.perturbed_parameter_sets(params, args.runs, spread=0.1, seed=args.seed)
+            if args.around_default else parameter_sets(params, args.runs, seed=args.seed))
     start = time.perf_counter()
     batch = sil.simulate_batch("quanser", spec, options, sets)
     seconds = time.perf_counter() - start
     s = swingup_statistics(batch, spec.supervisor.arm_limit)
-    print(f"whole controller from hanging, {s['runs']} runs in the C batch (seed {args.seed}), "
+    print(f"whole controller from hanging, QUBE_SWINGUP_V_MAX = {args.v_max:g} V, "
+          f"{'+-10 % around the default set' if args.around_default else 'the damping range'}, "
+          f"{s['runs']} runs in the C batch (seed {args.seed}), "
           f"{seconds:.1f} s "
           f"({platform.machine()}, {os.cpu_count()} cores)")
     print(f"{'':28} {'success':>8} {'catch median':>13} {'p90':>7} {'max':>7} "

@@ -188,6 +188,23 @@ def plot_disk_margin(loop, margins, path, title=""):
     return save_png(fig, path)
 
 
+def _histogram(ax, values, title, lines):
+    """One metric's histogram (its finite values, 40 bins) with vertical ``lines``.
+
+    ``lines``: ``(x, colour, linestyle, legend label or None)`` each; drawn
+    whatever the values, so that a limit shows on an empty plot too.
+    """
+    values = values[np.isfinite(values)]
+    if values.size:
+        ax.hist(values, bins=40, color="C0", alpha=0.8)
+    for x, colour, style, label in lines:
+        ax.axvline(x, color=colour, linewidth=1.0, linestyle=style, label=label)
+    if lines:
+        ax.legend(fontsize="xx-small")
+    ax.set_title(title, fontsize="small")
+    ax.tick_params(labelsize="x-small")
+
+
 def plot_monte_carlo(result, path, title=""):
     """Write one histogram per metric of a Monte Carlo, with median and 5/95 % lines.
 
@@ -206,15 +223,9 @@ def plot_monte_carlo(result, path, title=""):
     axes = fig.subplots(2, 4).ravel()
     for j, (ax, summary) in enumerate(zip(axes, result.summaries)):
         values = result.metrics[:, j]
-        values = values[np.isfinite(values)]
-        if values.size:
-            ax.hist(values, bins=40, color="C0", alpha=0.8)
-            ax.axvline(summary.median, color="k", linewidth=1.0, label="median")
-            for v, label in ((summary.p5, "5 / 95 %"), (summary.p95, None)):
-                ax.axvline(v, color="C1", linewidth=1.0, linestyle="--", label=label)
-            ax.legend(fontsize="xx-small")
-        ax.set_title(f"{summary.label} ({summary.unit})", fontsize="small")
-        ax.tick_params(labelsize="x-small")
+        lines = ((summary.median, "k", "-", "median"), (summary.p5, "C1", "--", "5 / 95 %"),
+                 (summary.p95, "C1", "--", None)) if np.isfinite(values).any() else ()
+        _histogram(ax, values, f"{summary.label} ({summary.unit})", lines)
     axes[-1].axis("off")
     axes[-1].text(0.0, 0.9, f"{result.runs} runs, +-{100 * result.spread:g} % parameters\n"
                             f"seed {result.seed}\n"
@@ -247,15 +258,11 @@ def plot_monte_carlo_hanging(result, path, title=""):
                (b.max_abs_theta, "peak |theta| (rad)", result.arm_limit),
                (result.final_deviation_deg, "|alpha - pi| at the end (deg)", 3.0))
     for ax, (values, label, limit) in zip(axes, columns):
-        values = values[np.isfinite(values)]
-        if values.size:
-            ax.hist(values, bins=40, color="C0", alpha=0.8)
-            ax.axvline(float(np.median(values)), color="k", linewidth=1.0, label="median")
+        finite = values[np.isfinite(values)]
+        lines = ((float(np.median(finite)), "k", "-", "median"),) if finite.size else ()
         if limit is not None:
-            ax.axvline(limit, color="C3", linewidth=1.0, linestyle="--", label="limit")
-        ax.set_title(label, fontsize="small")
-        ax.tick_params(labelsize="x-small")
-        ax.legend(fontsize="xx-small")
+            lines += ((limit, "C3", "--", "limit"),)
+        _histogram(ax, values, label, lines)
     s = result.statistics
     fig.suptitle(f"Monte Carlo from hanging, {result.runs} runs, +-{100 * result.spread:g} % "
                  f"parameters, seed {result.seed}: success {100 * s['success_rate']:.2f} %, "

@@ -9,9 +9,9 @@ QUBE_ARM_LIMIT. Printed beside QuanserComponents.jl's published figures.
 Run from the repository root: ``python benchmarks/bench_swingup.py [--runs N] [--seed S]``
 (the seed draws both the parameter sets and the noise sequence; the
 published numbers are for seeds 0, 1 and 2). ``--v-max V`` derives the law
-for another swing-up cap; ``--around-default`` draws every parameter +-10 %
-around the default set instead, its (the paper's) damping too, as
-``qubegen montecarlo --start hanging --spread 0.1`` does.
+for another swing-up cap; ``--damping quanser|paper`` draws the damping
++-10 % around Quanser's tuned values or the paper's (the default set's,
+which ``qubegen montecarlo --start hanging --spread 0.1`` varies).
 """
 import argparse
 import os
@@ -30,12 +30,20 @@ from qubegen.sim.sil_whole import swingup_statistics
 from qubegen.sim.simulate import HANGING, SimOptions
 
 
-def parameter_sets(params, n, seed):
-    """Every parameter +-10 %, the damping uniform between Quanser's tuned and the paper's."""
+#: The damping of each draw, (Dr, Dp) ranges in N m s/rad: the issue's range
+#: between Quanser's tuned values and the paper's, or either end +-10 %.
+DAMPING = {"range": ((1e-3, 1.5e-3), (5e-5, 5e-4)),
+           "quanser": ((0.9e-3, 1.1e-3), (4.5e-5, 5.5e-5)),
+           "paper": ((1.35e-3, 1.65e-3), (4.5e-4, 5.5e-4))}
+
+
+def parameter_sets(params, n, seed, damping="range"):
+    """Every parameter +-10 %, the damping uniform in :data:`DAMPING` ``[damping]``."""
     sets = sil.perturbed_parameter_sets(params, n, spread=0.1, seed=seed)
     rng = np.random.default_rng(seed + 1)
-    sets[:, PARAMETER_NAMES.index("Dr")] = rng.uniform(1e-3, 1.5e-3, n)
-    sets[:, PARAMETER_NAMES.index("Dp")] = rng.uniform(5e-5, 5e-4, n)
+    (dr_low, dr_high), (dp_low, dp_high) = DAMPING[damping]
+    sets[:, PARAMETER_NAMES.index("Dr")] = rng.uniform(dr_low, dr_high, n)
+    sets[:, PARAMETER_NAMES.index("Dp")] = rng.uniform(dp_low, dp_high, n)
     return sets
 
 
@@ -47,9 +55,9 @@ def main():
                         help="draw of the parameter sets and of the noise (default: 0)")
     parser.add_argument("--v-max", type=float, default=SWINGUP_V_MAX,
                         help="QUBE_SWINGUP_V_MAX in V, the law derived for it (default: 10)")
-    parser.add_argument("--around-default", action="store_true",
-                        help="every parameter +-10 %% around the default set, its damping too "
-                             "(qubegen montecarlo --start hanging --spread 0.1)")
+    parser.add_argument("--damping", choices=tuple(DAMPING), default="range",
+                        help="Dr, Dp between Quanser's and the paper's (range, the default) "
+                             "or either end +-10 %%")
     args = parser.parse_args()
     if args.runs < 1 or args.seed < 0 or not 0 < args.v_max <= 15:
         parser.error("--runs: expected an integer >= 1, --seed an integer >= 0 and --v-max "
@@ -59,14 +67,13 @@ def main():
     spec = with_supervisor(balance_only(spec_from_design(design(lin.A, lin.B, "lqr"), params,
                                                          "quanser")), params, v_max=args.v_max)
     options = SimOptions(x0=HANGING, step_size=0.0, seed=args.seed)
-    sets = (sil.perturbed_parameter_sets(params, args.runs, spread=0.1, seed=args.seed)
-            if args.around_default else parameter_sets(params, args.runs, seed=args.seed))
+    sets = parameter_sets(params, args.runs, seed=args.seed, damping=args.damping)
     start = time.perf_counter()
     batch = sil.simulate_batch("quanser", spec, options, sets)
     seconds = time.perf_counter() - start
     s = swingup_statistics(batch, spec.supervisor.arm_limit)
     print(f"whole controller from hanging, QUBE_SWINGUP_V_MAX = {args.v_max:g} V, "
-          f"{'+-10 % around the default set' if args.around_default else 'the damping range'}, "
+          f"damping {args.damping} {DAMPING[args.damping]}, "
           f"{s['runs']} runs in the C batch (seed {args.seed}), "
           f"{seconds:.1f} s "
           f"({platform.machine()}, {os.cpu_count()} cores)")

@@ -20,7 +20,6 @@ from types import SimpleNamespace
 
 import mpmath
 import numpy as np
-import sympy
 
 from qubegen.model import eom
 from qubegen.errors import ModelError
@@ -78,6 +77,7 @@ class LinearModel:
         of ``B``, so a coefficient of G(s) is exactly 0, where the rounded
         floats leave a 1e-14 residue).
         """
+        import sympy  # here: importing it costs 0.25 s, and only exact arithmetic needs it
         exact = SimpleNamespace(**{name: sympy.Rational(value) for name, value
                                    in zip(PARAMETER_NAMES, self.params.values())})
         A = sympy.Matrix(eom.function(self.variant, f"{self.at}_A")(exact))
@@ -306,6 +306,7 @@ def _entries(variant, at, which):
     power), ...))``; each denominator factor comes with its label and power.
     Computed once per model with SymPy, only when a parameter set is refused.
     """
+    import sympy  # here: only a refused parameter set needs it
     symbols = {name: sympy.Symbol(name, positive=True) for name in PARAMETER_NAMES}
     matrix = np.array(eom.function(variant, f"{at}_{which}")(SimpleNamespace(**symbols)),
                       dtype=object)
@@ -324,6 +325,7 @@ def _entries(variant, at, which):
 
 def _poly(expr):
     """A SymPy polynomial as ``(terms, text)`` (see :func:`_entries`)."""
+    import sympy  # as in _entries
     terms = []
     for term in sympy.Add.make_args(sympy.expand(expr)):
         coefficient, rest = term.as_coeff_Mul()

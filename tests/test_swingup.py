@@ -87,7 +87,6 @@ def test_pump_sensitivity_is_the_derivative_of_the_energy_rate_by_the_arm_speed(
     # vary the arm speed; dE/dt from the generated dynamics, by central difference
     spec = dataclasses.replace(SPEC, lam=1.0, t_lead=0.0, half_lead_sq=0.0,
                                dp_pump=P.Dp * SPEC.kappa)
-    J = spec.J
 
     def energy_rate(alpha, w, theta_dot):
         alpha_dot = w - spec.kappa * math.cos(alpha) * theta_dot

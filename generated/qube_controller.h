@@ -26,13 +26,14 @@
  * Real type: double
  *
  * SHA-256 of the specification (canonical JSON, sorted keys):
- *   1540a5ce627c254910fdd8673b6fd9f0fbacc8e22b6063dd4c31df1232bb18e4
+ *   e615e5d7f1ab6a5e946c88d2d70786d9d063814ed21c513098ff151a8b402114
  *
  * Supervisor and swing-up (SI units; the law's constants derived from the
  * parameter set above):
  *   swing-up law     = qubegen.controller.swingup: arm-speed energy pumping on a predicted state, kick from rest, braking curve at the soft arm limit, arm speed servo by partial feedback linearisation
  *   QUBE_SWINGUP_V_MAX = 10.0 V
  *   catch window     = 0.29670597283903605 rad from swing-up (QUBE_WINDOW from init),
+ *   QUBE_CATCH_V     = 20.0 V, the largest first LQR command of a catch,
  *   fall window      = 0.5235987755982988 rad
  *   QUBE_ARM_LIMIT   = 2.0 rad; the law's soft limit 1.5 rad
  *   catch_rate       = 0.5 rad/s
@@ -55,7 +56,8 @@
  *   A latched fault: 0 V, status exactly QUBE_CTRL_FAULT, until
  *                       qube_ctrl_init(); qube_ctrl_fault() says which.
  *   From SWINGING, |wrap(alpha - pi)| <= QUBE_CATCH_WINDOW (the catch) is
- *   BALANCING; from NONE, |wrap(alpha - pi)| <= QUBE_WINDOW is BALANCING;
+ *   BALANCING unless the LQR's first command exceeds QUBE_CATCH_V (a
+ *   pendulum too fast to hold stays SWINGING); from NONE, |wrap(alpha - pi)| <= QUBE_WINDOW is BALANCING;
  *   otherwise SWINGING; from BALANCING only
  *   |wrap(alpha - pi)| > QUBE_FALL_WINDOW goes back to SWINGING (a push).
  *   The velocity filters run in every mode, so the first balance sample
@@ -122,7 +124,7 @@ extern "C" {
 
 typedef double qube_real_t;
 
-#define QUBE_SPEC_SHA256 "1540a5ce627c254910fdd8673b6fd9f0fbacc8e22b6063dd4c31df1232bb18e4"
+#define QUBE_SPEC_SHA256 "e615e5d7f1ab6a5e946c88d2d70786d9d063814ed21c513098ff151a8b402114"
 
 /* Sample time, s. */
 #define QUBE_TS (0.001)
@@ -159,6 +161,12 @@ typedef double qube_real_t;
  * QUBE_WINDOW: a pendulum arriving fast goes on nearer upright before the LQR
  * takes it; from init a start within QUBE_WINDOW balances at once). */
 #define QUBE_CATCH_WINDOW (0.29670597283903605)
+/* A catch is refused (swing-up goes on) when the LQR's first command, the
+ * arm error 0, exceeds |u| > QUBE_CATCH_V, V (catch_overdrive
+ * 1.3333333333333333 times QUBE_V_MAX): a pendulum that
+ * fast would saturate the LQR until the arm spins out; swing-up takes its
+ * excess energy away and brings it round again. */
+#define QUBE_CATCH_V (20.0)
 /* Back to swing-up beyond |wrap(alpha - pi)| > QUBE_FALL_WINDOW, rad. */
 #define QUBE_FALL_WINDOW (0.5235987755982988)
 /* |theta| beyond it latches QUBE_FAULT_ARM_LIMIT, rad. */

@@ -20,7 +20,7 @@ from qubegen.codegen.render import render_texts
 from qubegen.controller.from_design import (balance_only, spec_from_design, supervisor_for,
                                             with_supervisor)
 from qubegen.controller.modes import swingup_voltage
-from qubegen.controller.reference import PI, ReferenceController
+from qubegen.controller.reference import PI, ReferenceController, wrap_angle
 from qubegen.controller.spec import (FAULT_ARM_LIMIT, FAULT_SENSOR, FAULT_STALL, FLAG_BAD_INPUT,
                                      FLAG_BALANCING, FLAG_FAULT, FLAG_OUT_OF_WINDOW,
                                      FLAG_SATURATED, FLAG_SWINGING, ControllerSpec,
@@ -136,17 +136,46 @@ def test_the_kick_from_rest_drives_the_motor():
 
 
 def test_catch_fall_and_hysteresis():
+    """Each angle held for 0.2 s, so the filters settle and the catch gate lets it in."""
     catch = math.degrees(SUP.catch_window)
     assert catch == math.degrees(SUP.swingup.catch_enter) < 20.0  # the law's, inside the window
     controller = ReferenceController(WHOLE)
     modes = []
     for degrees in (180.0, 25.0, 19.9, catch + 0.01, catch - 0.01, 25.0, 29.9, 30.1, 25.0,
                     19.9, catch - 0.01):
-        controller.step(0.0, tilt(degrees), 0.0)
+        for _ in range(200):
+            controller.step(0.0, tilt(degrees), 0.0)
         modes.append(controller._supervisor.mode)
     S, B = MODE_SWINGING, MODE_BALANCING
     # caught only within the catch window, fall only beyond 30
     assert modes == [S, S, S, S, B, B, B, S, S, S, B]
+
+
+def test_a_catch_too_fast_for_the_lqr_is_refused():
+    """The gate against the design's K: caught iff |K [0, e, theta_dot, alpha_dot]| <= 20 V.
+
+    The pendulum is brought into the window at a range of speeds; the
+    filters' estimates after the crossing sample give the LQR's first
+    command, computed here from the design's gain (the arm error 0).
+    """
+    limit = SUP.catch_overdrive * WHOLE.V_max
+    assert limit == pytest.approx(20.0)
+    K = np.array(WHOLE.K)
+    outcomes = set()
+    for speed in np.linspace(50.0, 1500.0, 30):  # deg/s towards upright
+        controller = ReferenceController(WHOLE)
+        degrees, e = 120.0, math.radians(120.0)
+        for _ in range(300):  # swinging, the filters settled
+            controller.step(0.0, tilt(degrees), 0.0)
+        while abs(e) > SUP.catch_window:  # the controller's own test of the window
+            degrees -= speed * WHOLE.Ts
+            controller.step(0.0, tilt(degrees), 0.0)
+            e = wrap_angle(tilt(degrees) - PI)
+        command = -K @ [0.0, e, controller._theta_dot, controller._alpha_dot]
+        caught = controller._supervisor.mode == MODE_BALANCING
+        assert caught == (abs(command) <= limit), (speed, command)
+        outcomes.add(caught)
+    assert outcomes == {True, False}  # the sweep crosses the gate
 
 
 def test_an_upright_start_balances_in_the_whole_balance_window():

@@ -43,6 +43,9 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not ins
 
 PARAMS = load_parameters()
 QUANSER_DAMPING = PARAMS.replace(Dr=1e-3, Dp=5e-5)
+#: Quanser's damping on a motor whose kt / Rm is 18 % above nominal: the law
+#: brings the pendulum up too fast for the LQR.
+STRONG_AND_LIGHT = QUANSER_DAMPING.replace(kt=PARAMS.kt * 1.09, Rm=PARAMS.Rm * 0.92)
 LIN = linear_model(PARAMS, "quanser")
 SPEC = spec_from_design(design(LIN.A, LIN.B, "lqr"), PARAMS, "quanser")
 SUP = SPEC.supervisor
@@ -250,6 +253,28 @@ def test_swing_up_on_the_damping_range(params):
     result = simulate(plant_for(params, "quanser"), controller, FROM_HANGING)
     assert catch_time(result) is not None and controller.fault == 0
     assert deviation_deg(result.x[-1, 1]) < 3.0
+
+
+def test_a_catch_too_fast_is_refused_and_the_pendulum_comes_round(build_dir):
+    """The catch gate (QUBE_CATCH_V) in closed loop, the C equal to the reference on it.
+
+    Without the gate the same pendulum is caught on its first arrival and
+    thrown, and never balances in the 10 s.
+    """
+    plant = plant_for(STRONG_AND_LIGHT, "quanser")
+    controller = ReferenceController(SPEC)
+    result = simulate(plant, controller, FROM_HANGING)
+    assert controller.fault == 0 and result.flags[-1] & FLAG_BALANCING
+    assert deviation_deg(result.x[-1, 1]) < 3.0
+    in_window = np.array([deviation_deg(a) for a in result.y[:, 1]]) \
+        <= math.degrees(SUP.catch_window)
+    assert np.any(in_window & ((result.flags & FLAG_SWINGING) != 0)), "a catch was refused"
+    c_run = simulate(plant, CController(SPEC, "double", build_dir), FROM_HANGING)
+    np.testing.assert_array_equal(c_run.u, result.u)
+    np.testing.assert_array_equal(c_run.flags, result.flags)
+    ungated = dataclasses.replace(SPEC, supervisor=dataclasses.replace(SUP, catch_overdrive=1e6))
+    thrown = simulate(plant, ReferenceController(ungated), FROM_HANGING)
+    assert catch_time(thrown) < 1.0 and deviation_deg(thrown.x[-1, 1]) > 30.0
 
 
 def test_float_build_is_bounded_on_the_same_inputs(reference_run, build_dir):

@@ -27,7 +27,7 @@ from qubegen.fileio import write_text
 from qubegen.controller.spec import (FAULT_ARM_LIMIT, FAULT_SENSOR, FAULT_STALL, FLAG_BAD_INPUT,
                                      FLAG_BALANCING, FLAG_FAULT, FLAG_OUT_OF_WINDOW,
                                      FLAG_SATURATED, FLAG_SWINGING, ControllerSpec,
-                                     sample_count, spec_sha256, swingup_cap)
+                                     catch_voltage, sample_count, spec_sha256, swingup_cap)
 
 #: Folder of the Jinja2 templates (the repository's ``templates/``).
 TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
@@ -45,8 +45,9 @@ _FILTER_FORMULAS = {
 _MATH_FUNCTIONS = {"double": ("fabs", "fmod", "cos", "sin", "copysign"),
                    "float": ("fabsf", "fmodf", "cosf", "sinf", "copysignf")}
 #: Numbers of the supervisor, as SupervisorSpec names them (the macros' values).
-_SUPERVISOR_NUMBERS = ("swingup_v_max", "fall_window", "arm_limit", "catch_rate",
-                       "stall_voltage", "stall_speed", "stall_time", "sensor_timeout")
+_SUPERVISOR_NUMBERS = ("swingup_v_max", "catch_overdrive", "fall_window", "arm_limit",
+                       "catch_rate", "stall_voltage", "stall_speed", "stall_time",
+                       "sensor_timeout")
 
 
 def template_environment():
@@ -136,7 +137,7 @@ def supervisor_context(spec, real="double"):
     dict
         ``law_name``; ``design`` and ``macros`` (the supervisor's numbers as
         double literals and as literals of type ``real``, plus ``catch_step``
-        = ``catch_rate Ts`` and ``catch_window``); ``stall_samples`` and ``sensor_samples``
+        = ``catch_rate Ts``, ``catch_window`` and ``catch_voltage``); ``stall_samples`` and ``sensor_samples``
         (ints); ``law``: ``(NAME, literal of type real, comment)`` for every
         constant of the swing-up law, in its field order.
     """
@@ -146,6 +147,7 @@ def supervisor_context(spec, real="double"):
     numbers["soft_arm_limit"] = sup.swingup.theta_soft  # the law's own
     numbers["catch_step"] = sup.catch_rate * spec.Ts  # the product the reference uses
     numbers["catch_window"] = sup.catch_window  # a catch from swing-up, inside QUBE_WINDOW
+    numbers["catch_voltage"] = catch_voltage(spec)  # the product the reference uses
     law = [(item.name.upper(), c_literal(getattr(sup.swingup, item.name), real,
                                          f"swingup.{item.name}"),
             _comment_text(LAW_FIELD_DOCS.get(item.name, item.name)))

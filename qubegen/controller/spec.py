@@ -180,6 +180,12 @@ class SupervisorSpec:
         (``QUBE_CATCH_WINDOW``), at most the balance window ``window``; None
         (default) is the law's proposal ``swingup.catch_enter`` (17 degrees).
         A start inside ``window`` (no swing-up yet) balances at once.
+    catch_overdrive : float
+        A catch is taken only if the LQR's first command (the arm error 0)
+        is at most ``catch_overdrive V_max`` in magnitude (``QUBE_CATCH_V``);
+        a pendulum arriving faster stays in swing-up, which takes its excess
+        energy away, and comes round again (``> 0``; default 4/3: 20 V at
+        the paper's 15 V).
     fall_window : float
         Hysteresis: balancing goes back to swing-up when
         ``|wrap(alpha - pi)| > fall_window``, at least the catch window.
@@ -204,6 +210,7 @@ class SupervisorSpec:
     swingup: object
     swingup_v_max: float = 10.0
     catch_window: float = None
+    catch_overdrive: float = 4.0 / 3.0
     fall_window: float = math.radians(30.0)
     arm_limit: float = 2.0
     catch_rate: float = 0.5
@@ -217,7 +224,8 @@ class SupervisorSpec:
         check_law(self.swingup)
         if self.catch_window is None:
             object.__setattr__(self, "catch_window", self.swingup.catch_enter)
-        for name in ("swingup_v_max", "catch_window", "fall_window", "arm_limit", "catch_rate",
+        for name in ("swingup_v_max", "catch_window", "catch_overdrive", "fall_window",
+                     "arm_limit", "catch_rate",
                      "stall_voltage", "stall_time", "sensor_timeout"):
             value = _finite_float(name, getattr(self, name))
             if not value > 0.0:
@@ -251,6 +259,11 @@ class SupervisorSpec:
                 raise ParameterError(
                     f"supervisor.{name}: expected 1 to {MAX_COUNT} samples of Ts = {Ts!r} s, "
                     f"got {getattr(self, name)!r} s ({count} samples)")
+
+
+def catch_voltage(spec):
+    """``QUBE_CATCH_V``: the largest first LQR command of a catch, ``catch_overdrive V_max`` (V)."""
+    return spec.supervisor.catch_overdrive * spec.V_max
 
 
 def swingup_cap(spec):

@@ -29,6 +29,22 @@ step per sample:
    benchmark's 1,000 runs, seeds 0, 1, 2: 0, 7, 4 arm-limit faults with a
    20 degree catch, none with 17; the default set from hanging, 50 noise
    seeds: 44 and 50 caught and balanced).
+   A catch is refused (the sample stays ``SWINGING``) when the LQR's first
+   command, step 5's ``u`` with the arm error 0, exceeds ``catch_overdrive
+   V_max`` (``QUBE_CATCH_V``, 20 V): such a pendulum arrives so fast that
+   the LQR saturates until the arm runs out (a fall or the arm limit),
+   while the swing-up law, finding more than ``E_up``, takes the excess
+   away and brings it round again. Measured in the C batch (1,000 runs
+   per seed, ``benchmarks/bench_swingup.py``; success without the gate ->
+   with it): Quanser's damping +-10 % (``--damping quanser``), seeds 0-5,
+   98.3-99.3 % -> 99.8-100.0 % (each failure had been caught at 0.40-0.75 s
+   and thrown); the issue's damping range, seeds 0-5, 97.1-98.1 % ->
+   97.0-98.1 % (the same to +-0.1 %); the QUBE-Servo 3 set +-10 %, seeds
+   0-2, 72.3-73.4 % with 266-277 arm-limit faults -> 92.0-92.9 % with 9-14.
+   Its price: the nominal QUBE-Servo 3, whose first arrival asks 36 V and
+   is held, is refused and caught later (median catch 0.72 s -> 3.56 s, 50
+   of 50 balanced either way). 15 V refuses too much (the QUBE-Servo 2's
+   range 95.0-96.2 %), 25 V too little for the QUBE-Servo 3 (88-89 %).
    From ``BALANCING``, only ``|wrap(alpha - pi)| > fall_window``
    goes back to ``SWINGING`` (hysteresis). A catch from ``SWINGING`` sets the
    arm offset to ``theta - theta_ref``, so the arm reference starts where
@@ -38,9 +54,9 @@ step per sample:
    upright start the balance-only controller to the bit. Leaving balance
    sets the offset to 0.
 5. **Filters and balance command**, as the balance-only controller, with the
-   arm error ``(theta - theta_ref) - offset``. The velocity filters run in
-   every mode, so the first balance sample after a catch uses settled
-   estimates: no kick. A sample even a restart cannot make finite is bad
+   arm error ``(theta - theta_ref) - offset`` (then the catch gate of 4).
+   The velocity filters run in every mode, so the first balance sample
+   after a catch uses settled estimates: no kick. A sample even a restart cannot make finite is bad
    input (2) and changes no mode.
 6. **Output.** ``BALANCING``: ``u`` clipped to ``+-V_max`` (``FLAG_SATURATED``),
    then the offset moves ``catch_rate Ts`` towards 0, and the law's
@@ -94,7 +110,8 @@ from qubegen.controller.modes import next_swing_count, swingup_voltage
 from qubegen.controller.reference import PI, _in_bound, wrap_angle
 from qubegen.controller.spec import (FAULT_ARM_LIMIT, FAULT_SENSOR, FAULT_STALL,
                                      FLAG_BALANCING, FLAG_FAULT, FLAG_SATURATED,
-                                     FLAG_SWINGING, sample_count, swingup_cap)
+                                     FLAG_SWINGING, catch_voltage, sample_count,
+                                     swingup_cap)
 
 #: Modes (the C ``mode`` field): no sample since init, swinging up, balancing.
 MODE_NONE, MODE_SWINGING, MODE_BALANCING = 0, 1, 2
@@ -123,6 +140,7 @@ class Supervisor:
         self._stall_samples = sample_count(sup.stall_time, spec.Ts)
         self._sensor_samples = sample_count(sup.sensor_timeout, spec.Ts)
         self._catch_step = sup.catch_rate * spec.Ts
+        self._catch_v = catch_voltage(spec)
         self._cap = swingup_cap(spec)
         self.reset()
 
@@ -150,6 +168,8 @@ class Supervisor:
         u = ctrl._accept(theta, alpha, d_theta - offset, e_alpha)
         if u is None:
             return self._bad_sample(ctrl)
+        if self.mode == MODE_SWINGING and mode == MODE_BALANCING and abs(u) > self._catch_v:
+            mode, offset = MODE_SWINGING, 0.0  # too fast to catch: swing-up takes the excess
         self._bad = 0
         self.mode = mode
         self._offset = offset

@@ -101,17 +101,17 @@ top); the arm speed to 0 near upright once the energy suffices; a larger
 ``W``, its growth, a stiffer or growing braking curve, another lead (none
 reaches the failures below).
 
-Result, 1,000 runs each, noise and quantization, 10 s: seeds 0, 1, 2:
-97.3 %, 97.1 %, 97.3 % success, catch median 0.80-0.81 s, p90 1.56-1.58 s,
-no fault (it was 95.9, 94.9, 94.9 % and 16, 30, 30 faults). Every failure
-is a pendulum never caught with ``Dp >= 4.4e-4`` and a weaker motor (``kt /
-Rm`` 3-18 % below nominal): the pump's limit cycle short of the window, at
-10 V nearly all the time (an 11 V cap reaches 98.4 %). The shipped sets from hanging,
-50 noise seeds: all 50 of each caught and balanced, catch median
-``qube_servo2`` 4.0 s, ``qube_servo3`` 0.72 s, ``long_pendulum`` 4.1 s.
-The paper's damping on every run: 52.8 %; Quanser's: 98.7 %, catch median
-0.49 s (its failures arrive too fast, fall and keep spinning: the margin is
-for the nominal ``Dp``, ten times theirs).
+Result (with the supervisor's catch gate), 1,000 runs each, noise and
+quantization, 10 s: seeds 0, 1, 2: 97.2 %, 97.0 %, 97.3 % success, catch
+median 0.81 s, p90 1.56-1.58 s, no fault. Every failure but one (caught at
+9.6 s) is a pendulum never caught with ``Dp >= 4.4e-4`` and a weaker motor:
+the pump's limit cycle short of the window, at 10 V nearly all the time (an
+11 V cap reaches 99.1 %). The shipped sets from hanging, 50 noise seeds: all
+50 of each caught and balanced, catch median ``qube_servo2`` 4.0 s,
+``qube_servo3`` 3.6 s (0.72 s without the gate), ``long_pendulum`` 4.1 s.
+The paper's damping on every run: 52.8 %; Quanser's: 98.7 %, whose failures
+arrive too fast (the margin is for the nominal ``Dp``, ten times theirs) and
+are thrown: the supervisor's catch gate refuses them, 99.8-100.0 %.
 
 Assumptions: the model of :mod:`qubegen.model.nonlinear` (``quanser``
 variant) with the nominal parameters in the servo; velocities from the

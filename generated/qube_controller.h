@@ -26,7 +26,7 @@
  * Real type: double
  *
  * SHA-256 of the specification (canonical JSON, sorted keys):
- *   e615e5d7f1ab6a5e946c88d2d70786d9d063814ed21c513098ff151a8b402114
+ *   3cf781c165ab515e9ab52745e4dce1ac1711ebcfd21c6851ccbb800d9310b73f
  *
  * Supervisor and swing-up (SI units; the law's constants derived from the
  * parameter set above):
@@ -124,7 +124,7 @@ extern "C" {
 
 typedef double qube_real_t;
 
-#define QUBE_SPEC_SHA256 "e615e5d7f1ab6a5e946c88d2d70786d9d063814ed21c513098ff151a8b402114"
+#define QUBE_SPEC_SHA256 "3cf781c165ab515e9ab52745e4dce1ac1711ebcfd21c6851ccbb800d9310b73f"
 
 /* Sample time, s. */
 #define QUBE_TS (0.001)
@@ -199,6 +199,7 @@ typedef double qube_real_t;
 #define QUBE_LAW_E_KICK (0.000306072) /* kick from rest while E below it, J */
 #define QUBE_LAW_MARGIN_HALF (0.6220255156788396) /* half the energy margin at the bottom (damping loss and a constant) */
 #define QUBE_LAW_MARGIN_RAMP (0.374) /* margin_ramp */
+#define QUBE_LAW_MARGIN_GROW (0.6) /* then the margin grows by this fraction over n_grow samples */
 #define QUBE_LAW_INV_BAND (1107.5271532432162) /* energy gain slope, 1/J */
 #define QUBE_LAW_T_LEAD (0.05881653095626424) /* prediction time of B, s */
 #define QUBE_LAW_HALF_LEAD_SQ (0.0017296921568645948) /* t_lead^2/2, s^2 */
@@ -211,6 +212,8 @@ typedef double qube_real_t;
 #define QUBE_LAW_R_MIN (0.2) /* smallest centring factor */
 #define QUBE_LAW_RELAX_PER_SAMPLE (0.00033003300330033004) /* centring relaxation per swing-up sample */
 #define QUBE_LAW_N_RELAX (3030.0) /* swing-up samples to full relaxation */
+#define QUBE_LAW_N_GROW (2000.0) /* swing-up samples of the margin's growth after n_relax */
+#define QUBE_LAW_N_MAX (5030.0) /* the swing-up count saturates there, n_relax + n_grow */
 #define QUBE_LAW_THETA_SOFT (1.5) /* soft arm limit of the law: the braking curve stops the arm there, rad */
 #define QUBE_LAW_K_SOFT (6.585656976163602) /* slope of the braking curve, 1/s */
 #define QUBE_LAW_INV_TAU (89.126559714795) /* 1/tau of the arm speed servo, 1/s */
@@ -263,7 +266,7 @@ typedef struct {
     unsigned stall_count;   /* stalled samples, counted up and down */
     unsigned bad_count;     /* consecutive bad samples, up to QUBE_SENSOR_SAMPLES */
     qube_real_t swing_count; /* the law's swing-up samples, 0 on entering swing-up,
-                              * saturating at QUBE_LAW_N_RELAX */
+                              * saturating at QUBE_LAW_N_MAX */
 } qube_ctrl_t;
 
 /* Initialise or reset: the next accepted sample starts the filters at rest;

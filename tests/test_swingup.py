@@ -172,9 +172,14 @@ def test_modes_have_hysteresis_and_the_count_saturates():
     assert [t[:2] for t in su.TRANSITIONS] == [(su.SWING_UP, su.BALANCE), (su.BALANCE, su.SWING_UP)]
     assert su.next_swing_count(SPEC, su.BALANCE, 17.0) == 0.0
     assert su.next_swing_count(SPEC, su.SWING_UP, 17.0) == 18.0
-    assert su.next_swing_count(SPEC, su.SWING_UP, SPEC.n_relax) == SPEC.n_relax
+    assert su.next_swing_count(SPEC, su.SWING_UP, SPEC.n_max) == SPEC.n_max
     assert su.relax_factor(SPEC, SPEC.n_relax) == SPEC.r_min
     assert su.relax_factor(SPEC, 0.0) == 1.0
+    # the margin's growth: none until n_relax, linear over n_grow, then held
+    assert su.margin_growth(SPEC, 0.0) == su.margin_growth(SPEC, SPEC.n_relax) == 1.0
+    assert su.margin_growth(SPEC, SPEC.n_relax + SPEC.n_grow / 2.0) == 1.0 + SPEC.margin_grow / 2.0
+    assert su.margin_growth(SPEC, SPEC.n_max) == su.margin_growth(SPEC, 1e9) == 1.0 + 0.6
+    assert SPEC.n_max == SPEC.n_relax + 2000.0  # 2 s at 1 kHz
 
 
 class _Combined:

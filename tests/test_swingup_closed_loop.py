@@ -277,6 +277,28 @@ def test_a_catch_too_fast_is_refused_and_the_pendulum_comes_round(build_dir):
     assert catch_time(thrown) < 1.0 and deviation_deg(thrown.x[-1, 1]) > 30.0
 
 
+def test_the_margin_grows_when_the_pump_stalls(build_dir):
+    """The law derived from a set with Quanser's light damping, on such a pendulum whose
+    motor is 8 % weaker (Rm): its margin is too small to reach the window; after T_relax
+    it grows (margin_grow) and the pendulum is caught. Without the growth, never.
+    """
+    light = PARAMS.replace(Dr=1e-3, Dp=5e-5)
+    lin = linear_model(light, "quanser")
+    spec = spec_from_design(design(lin.A, lin.B, "lqr"), light, "quanser")
+    law = spec.supervisor.swingup
+    plant = plant_for(light.replace(Rm=PARAMS.Rm * 1.08), "quanser")
+    controller = ReferenceController(spec)
+    result = simulate(plant, controller, FROM_HANGING)
+    assert catch_time(result) > law.n_relax * spec.Ts and controller.fault == 0
+    assert deviation_deg(result.x[-1, 1]) < 3.0
+    c_run = simulate(plant, CController(spec, "double", build_dir), FROM_HANGING)
+    np.testing.assert_array_equal(c_run.u, result.u)
+    np.testing.assert_array_equal(c_run.flags, result.flags)
+    no_growth = dataclasses.replace(spec, supervisor=dataclasses.replace(
+        spec.supervisor, swingup=dataclasses.replace(law, margin_grow=0.0)))
+    assert catch_time(simulate(plant, ReferenceController(no_growth), FROM_HANGING)) is None
+
+
 def test_float_build_is_bounded_on_the_same_inputs(reference_run, build_dir):
     result, _ = reference_run
     y = result.y.astype(np.float32).astype(float)

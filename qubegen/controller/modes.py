@@ -15,7 +15,7 @@ linearisation; its module docstring says why). The whole controller
   the voltage in V (the law caps it at ``sw.V_max``), and
   :func:`next_swing_count`, the law's one piece of state: ``n``, the
   swing-up samples since swing-up was entered (0 on entering, one more per
-  swing-up sample, saturating at ``sw.n_relax``). The C twin of the law is
+  swing-up sample, saturating at ``sw.n_max``). The C twin of the law is
   ``swingup_voltage()`` in ``templates/qube_controller.c.j2``, the same
   operations in the same order (each ``sin``/``cos`` of the same angle
   computed once, which gives the same bits), so the double build agrees
@@ -61,6 +61,9 @@ LAW_FIELD_DOCS = {
     "r_min": "smallest centring factor",
     "relax_per_sample": "centring relaxation per swing-up sample",
     "n_relax": "swing-up samples to full relaxation",
+    "margin_grow": "then the margin grows by this fraction over n_grow samples",
+    "n_grow": "swing-up samples of the margin's growth after n_relax",
+    "n_max": "the swing-up count saturates there, n_relax + n_grow",
     "theta_soft": "soft arm limit of the law: the braking curve stops the arm there, rad",
     "k_soft": "slope of the braking curve, 1/s",
     "inv_tau": "1/tau of the arm speed servo, 1/s",
@@ -88,8 +91,8 @@ def swingup_voltage(sw, theta, alpha, theta_dot, alpha_dot, n):
 
 
 def next_swing_count(sw, n):
-    """``n`` after one more swing-up sample: ``n + 1``, saturating at ``sw.n_relax``."""
-    return n + 1.0 if n < sw.n_relax else n
+    """``n`` after one more swing-up sample: ``n + 1``, saturating at ``sw.n_max``."""
+    return n + 1.0 if n < sw.n_max else n
 
 
 def check_law(sw):

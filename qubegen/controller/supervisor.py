@@ -37,14 +37,14 @@ step per sample:
    away and brings it round again. Measured in the C batch (1,000 runs
    per seed, ``benchmarks/bench_swingup.py``; success without the gate ->
    with it): Quanser's damping +-10 % (``--damping quanser``), seeds 0-5,
-   98.3-99.3 % -> 99.8-100.0 % (each failure had been caught at 0.40-0.75 s
+   98.3-99.3 % -> 99.9-100.0 % (each failure had been caught at 0.40-0.75 s
    and thrown); the issue's damping range, seeds 0-5, 97.1-98.1 % ->
    97.0-98.1 % (the same to +-0.1 %); the QUBE-Servo 3 set +-10 %, seeds
-   0-2, 72.3-73.4 % with 266-277 arm-limit faults -> 92.0-92.9 % with 9-14.
+   0-2, 72.3-73.4 % with 266-277 arm-limit faults -> 92.7-93.2 % with 9-12.
    Its price: the nominal QUBE-Servo 3, whose first arrival asks 36 V and
    is held, is refused and caught later (median catch 0.72 s -> 3.56 s, 50
    of 50 balanced either way). 15 V refuses too much (the QUBE-Servo 2's
-   range 95.0-96.2 %), 25 V too little for the QUBE-Servo 3 (88-89 %).
+   range 94.8-96.6 %), 25 V too little for the QUBE-Servo 3 (88.8-90.8 %).
    From ``BALANCING``, only ``|wrap(alpha - pi)| > fall_window``
    goes back to ``SWINGING`` (hysteresis). A catch from ``SWINGING`` sets the
    arm offset to ``theta - theta_ref``, so the arm reference starts where

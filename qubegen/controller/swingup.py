@@ -21,107 +21,90 @@ The law (one sample; ``J = Jp + mp Lp^2 / 4``, ``mgl = mp g Lp / 2``,
    at rest). ``lam`` mixes the arm-frame energy (``lam = 0``, fooled by arm
    accelerations) and the momentum energy (``lam = 1``, fooled by a spinning
    arm).
-2. The arm's *velocity* is the input that pumps ``E``: with the arm speed as
-   input, ``dE/dt = theta_dot B + ...`` where ``B = Dp' kappa cos(alpha) w -
-   m_c sin(alpha) (w0^2 cos(alpha) + w^2)`` (``Dp'`` = ``Dp`` scaled by
-   ``dp_weight``: moving with the pendulum through the bottom halves its
-   relative speed and so its damping loss). ``B`` is evaluated on the state
-   predicted ``t_lead`` ahead (``alpha + t_lead alpha_dot + t_lead^2/2 a``,
-   ``w + t_lead a``, ``a = -w0^2 sin alpha``), because the filters lag
-   ``1/omega_f`` and a reversal of the arm at ``V_max`` takes
-   ``W J_a Rm / (kt V_max)``.
-3. Arm speed reference ``r = W g sat(B / B0)`` with the energy gain ``g =
-   sat((E_t - E) / (band E_up))`` and a target that is higher at the bottom
-   than at the top, ``E_t = E_up (1 + margin (1 + cos alpha) / 2 (1 -
-   margin_ramp f))``: it pays the pendulum's damping loss on the way up and
-   asks for no excess at the top. The margin is ``margin_loss L + margin_0``
-   with ``L = 2 Dp / (J w0)``, the loss of a swing from the bottom to the
-   top over ``E_up`` (``Dp`` times the integral of ``alpha_dot`` at
-   ``E_up``, ``4 w0``), so a lightly damped pendulum (QUBE-Servo 3) is not
-   over-pumped; it starts at ``margin_min`` of itself and grows as ``f``
-   relaxes. Above horizontal (``cos alpha < 0``) ``r`` is scaled by ``1 +
-   k_up cos alpha``: there the arm's centrifugal torque ``c_s sin cos
-   theta_dot^2`` pulls the pendulum back to 90 degrees, and it weighs
-   ``c_s / m_c = Lp / (2 Lr)`` (for a rod) against the pump, so ``k_up =
-   min(k_up_max, k_up_c (c_s / m_c)^2)`` (0.30 on the QUBE-Servo 2, 1 on
-   the 24 cm pendulum, whose limit cycle stays at 125-155 degrees below 0.9).
+2. The arm's *velocity* pumps ``E``: ``dE/dt = theta_dot B + ...``, ``B =
+   Dp' kappa cos(alpha) w - m_c sin(alpha) (w0^2 cos(alpha) + w^2)`` (``Dp'
+   = dp_weight Dp``: moving with the pendulum through the bottom halves its
+   damping loss), on the state predicted ``t_lead`` ahead (``alpha + t_lead
+   alpha_dot + t_lead^2/2 a``, ``w + t_lead a``, ``a = -w0^2 sin alpha``):
+   the filters lag ``1/omega_f``, an arm reversal at ``V_max`` takes ``W J_a
+   Rm / (kt V_max)``.
+3. Arm speed reference ``r = W g sat(B / B0)``, energy gain ``g = sat((E_t -
+   E) / (band E_up))``, target ``E_t = E_up (1 + margin (1 + cos alpha) / 2
+   (1 - margin_ramp f) G)``: higher at the bottom than at the top, it pays
+   the damping loss on the way up and asks for no excess at the top. The
+   margin is ``margin_loss L + margin_0``, ``L = 2 Dp / (J w0)`` the loss of
+   a swing from the bottom to the top over ``E_up`` (``Dp`` times the
+   integral of ``alpha_dot`` at ``E_up``, ``4 w0``); it starts at
+   ``margin_min`` of itself and grows as ``f`` relaxes, then ``G = 1 +
+   margin_grow sat01((n - N_relax) / N_grow)`` gives a pump that stalled
+   short of the window more. Above horizontal ``r`` is scaled by ``1 + k_up
+   cos alpha``: the arm's centrifugal torque ``c_s sin cos theta_dot^2``
+   pulls the pendulum back to 90 degrees, weighing ``c_s / m_c = Lp / (2
+   Lr)`` against the pump, so ``k_up = min(k_up_max, k_up_c (c_s /
+   m_c)^2)`` (0.30 on the QUBE-Servo 2, 1 on the 24 cm pendulum).
    **Kick from rest**: while ``E < E_kick`` the reference is the relay ``W
    copysign(1, B)``; at rest ``B = +0`` and the arm starts at ``+W``.
-4. Arm centring (the cable): ``r -= k_c f theta``; then the braking curve
-   of the soft limit, ``-k_soft (theta_soft + theta) <= r <= k_soft
-   (theta_soft - theta)``: the arm slows as it nears ``theta_soft`` and
-   cannot pass it (beyond it the reference points back), whatever the
-   pump asks; then ``r = sat(r, W_max)``. ``f = max(r_min, 1 - n /
-   N_relax)`` relaxes the centring with the samples ``n`` spent in swing-up
-   (a pendulum whose energy stalls gets more arm travel) and ``W`` grows by
-   ``W_grow (1 - f)``. ``W`` and ``W_max`` are multiples of ``w0``: the arm
-   swings about ``W / w0`` rad whatever the pendulum's period.
+4. Arm centring (the cable): ``r -= k_c f theta``; then the braking curve,
+   ``-k_soft (theta_soft + theta) <= r <= k_soft (theta_soft - theta)``:
+   the arm slows near ``theta_soft`` and cannot pass it, whatever the pump
+   asks; then ``r = sat(r, W_max)``. ``f = max(r_min, 1 - n / N_relax)``
+   relaxes the centring with the samples ``n`` in swing-up (a stalled pump
+   gets more arm travel), and ``W`` grows by ``W_grow (1 - f)``. ``W`` and
+   ``W_max`` are multiples of ``w0`` (the arm's swing is ``W / w0`` rad).
 5. Arm speed servo through the model: ``a = (r - theta_dot) / tau`` and the
    collocated partial feedback linearisation of the arm (Spong 1995) solves
    the arm row of ``M q'' = f`` for the torque that gives ``theta'' = a``,
-   including the arm damping ``Dr``, the back-EMF ``km`` and the pendulum's
-   reaction: ``V = Rm/kt [(M11 - M12^2/J) a - f1 + (M12/J) f2] + km theta_dot``,
-   clipped to ``+-V_max``.
+   with ``Dr``, the back-EMF and the pendulum's reaction: ``V = Rm/kt [(M11
+   - M12^2/J) a - f1 + (M12/J) f2] + km theta_dot``, clipped to ``+-V_max``.
 
 Why this law
 ------------
 Tried first (default parameters, 10 s, 10 V, noise and quantization):
+Åström & Furuta's law with ``V = mr Lr Rm u / kt`` (the issue's check):
+no catch, peak 2.5 V, nor saturated at 10 V: on this arm ``Dr + kt km /
+Rm = 1.7e-3 N m s/rad`` makes the arm a lag of 0.14 s and drains the
+hanging mode (damping ratio 0.53). The energy law on the arm
+*acceleration* with feedback linearisation and PD centring: Quanser's
+damping caught in 0.6 s, the paper's never (the energy stalls at 0.4-0.5
+E_up: an arm at 15 rad/s spends 5 V on ``Dr`` and its centrifugal term
+holds the pendulum near 90 degrees). Voltage bang-bang on ``sign(alpha_dot
+cos alpha)``: no catch on the paper's damping for any of 12 gain sets.
+Optimal control (CasADi/IPOPT, 10 V, ``|theta| <= 1``) reaches upright in
+2.0 s with a voltage that follows the sign of ``B`` 55 ms ahead in 94 % of
+its saturated samples: that is this law. Without the prediction, or with
+a voltage relay instead of the speed servo, it spins the arm away
+(co-rotation fools the momentum energy); without the relaxation and the
+margin ramp the failures are limit cycles at 95-135 degrees or
+over-pumped arrivals.
 
-* Åström & Furuta's law with ``V = mr Lr Rm u / kt``: no catch, peak 2.5 V
-  (the issue's check); the same law saturated at 10 V: no catch either. On
-  this arm ``Dr + kt km / Rm = 1.7e-3 N m s/rad``: the arm is a first-order
-  lag of 0.14 s, and the pendulum's hanging mode has damping ratio 0.53
-  (poles -6.8 +- 10.7j) because the arm drains it.
-* The energy law on the arm *acceleration* with feedback linearisation
-  (``theta'' = sat(k (E_up - E) sign(alpha_dot cos alpha))`` plus PD
-  centring): Quanser's damping caught in 0.6 s, the paper's damping never
-  (energy stalls at 0.4-0.5 E_up: an arm at 15 rad/s spends 5 V on ``Dr``
-  and its centrifugal term holds the pendulum near 90 degrees).
-* Voltage bang-bang on ``sign(alpha_dot cos alpha)`` with PD centring: no
-  catch on the paper's damping for any of 12 gain sets.
-* Optimal control (CasADi/IPOPT, the same model, 10 V, ``|theta| <= 1``):
-  the paper's damping is reachable in 2.0 s; its voltage follows the sign of
-  ``B`` 55 ms ahead in 94 % of the saturated samples. That is this law.
-  Without the prediction and with a voltage relay instead of the speed
-  servo it spins the arm away (co-rotation fools the momentum energy);
-  without the relaxation and the margin ramp, 94.5 % on a harder draw, the
-  failures limit cycles at 95-135 degrees or over-pumped arrivals.
+Issue 11's second round (``benchmarks/bench_swingup.py``) made the law
+generalise: ``W``, ``W_max`` as multiples of ``w0`` (not of the motor's free
+speed, which sent the 24 cm pendulum and the QUBE-Servo 3 into the arm
+limit); the margin from the damping loss ``L``; the braking curve; ``k_up``;
+the catch at 17 degrees. Its third: the margin's growth ``margin_grow``
+(derived from the QUBE-Servo 2 set with Quanser's damping, the law swung
+up 80.3 % of ``--damping quanser``, seeds 0, 1, 81.2 %; now 99.6 %, 99.8 %;
+every other set and range the same or better), and the supervisor's catch
+gate. Tried and dropped: the arm speed to 0 near upright once the energy
+suffices; a larger ``W``, a stiffer or growing braking curve, another lead.
 
-Issue 11's second round (the same draw; ``benchmarks/bench_swingup.py``)
-made the law generalise and removed the arm-limit faults: ``W``, ``W_max``
-as multiples of ``w0`` (they were of the motor's free speed, which sent the
-24 cm pendulum's slower swing and the QUBE-Servo 3's faster motor into the
-arm limit); the margin from the damping loss ``L`` (the QUBE-Servo 3 was
-over-pumped); the braking curve instead of a soft limit that acted only
-once past ``theta_soft``; ``k_up`` (without it the 24 cm pendulum's limit
-cycle stays short of the window); the catch at 17 degrees
-(:mod:`qubegen.controller.supervisor`). Tried and dropped: refusing a catch
-whose LQR command saturates (more faults: the refused pendulum goes over the
-top); the arm speed to 0 near upright once the energy suffices; a larger
-``W``, its growth, a stiffer or growing braking curve, another lead (none
-reaches the failures below).
-
-Result (with the supervisor's catch gate), 1,000 runs each, noise and
-quantization, 10 s: seeds 0, 1, 2: 97.2 %, 97.0 %, 97.3 % success, catch
-median 0.81 s, p90 1.56-1.58 s, no fault. Every failure but one (caught at
-9.6 s) is a pendulum never caught with ``Dp >= 4.4e-4`` and a weaker motor:
-the pump's limit cycle short of the window, at 10 V nearly all the time (an
-11 V cap reaches 99.1 %). The shipped sets from hanging, 50 noise seeds: all
-50 of each caught and balanced, catch median ``qube_servo2`` 4.0 s,
-``qube_servo3`` 3.6 s (0.72 s without the gate), ``long_pendulum`` 4.1 s.
-The paper's damping on every run: 52.8 %; Quanser's: 98.7 %, whose failures
-arrive too fast (the margin is for the nominal ``Dp``, ten times theirs) and
-are thrown: the supervisor's catch gate refuses them, 99.8-100.0 %.
+Result (the whole controller), 1,000 runs each, noise and quantization,
+10 s, seeds 0 to 5: 97.3, 97.0, 97.3, 97.5, 98.1, 97.8 % success, catch
+median 0.81 s, no fault. Every failure (27 of seed 0) is a pendulum never
+caught, with ``Dp >= 4.4e-4`` and a weaker motor, the pump's limit cycle
+short of the window at 10 V nearly all the time (11 V: 99.3 %).
+The shipped sets, 50 noise seeds: all caught and balanced, catch median
+``qube_servo2`` 3.6 s, ``qube_servo3`` 3.6 s, ``long_pendulum`` 4.1 s. The
+paper's damping on every run: 51.9 %; Quanser's: 99.9-100.0 %.
 
 Assumptions: the model of :mod:`qubegen.model.nonlinear` (``quanser``
 variant) with the nominal parameters in the servo; velocities from the
 controller's filters only; the arm starts near ``theta = 0`` (the cable's
 centre at power-up) and the pendulum near hanging.
 
-Modes (:data:`MODES`, :data:`TRANSITIONS`): ``SWING_UP`` drives this law;
-``BALANCE`` is the existing LQR law ``u = -K (x - x_r)``. The filters run in
-both modes, so the first balance sample needs no initialisation. The
-supervisor's arm limit :data:`ARM_LIMIT` is proposed here too.
+Modes (:data:`MODES`, :data:`TRANSITIONS`): ``SWING_UP`` drives this law,
+``BALANCE`` the LQR; the filters run in both (no initialisation at the
+catch). The supervisor's arm limit :data:`ARM_LIMIT` is proposed here too.
 """
 from dataclasses import dataclass
 import math
@@ -177,6 +160,8 @@ _K_CENTER_W0 = 0.5955    # k_c / w0 (1/s per rad/s)
 _THETA_SOFT = 1.5        # rad, where the braking curve stops the arm
 _K_SOFT_W0 = 0.619       # k_soft / w0: slope of the braking curve, 1/s per rad/s
 _T_RELAX = 3.03          # s, centring relaxed to r_min after this long in swing-up
+_MARGIN_GROW = 0.6       # then the margin grows by this fraction over _T_GROW
+_T_GROW = 2.0            # s (a grid search on light-damping sets: 0.3 is too little)
 _R_MIN = 0.2             # smallest centring factor
 _W_GROW = 0.3            # W grows by this fraction as the centring relaxes
 _K_UP = 0.51             # k_up / (c_s / m_c)^2 (the search's 0.478, raised to give 1 at 24 cm)
@@ -208,6 +193,7 @@ class SwingUpSpec:
     E_kick: float
     margin_half: float
     margin_ramp: float
+    margin_grow: float
     inv_band: float
     t_lead: float
     half_lead_sq: float
@@ -220,6 +206,8 @@ class SwingUpSpec:
     r_min: float
     relax_per_sample: float
     n_relax: float
+    n_grow: float
+    n_max: float
     theta_soft: float
     k_soft: float
     inv_tau: float
@@ -274,6 +262,7 @@ def swingup_spec(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3):
     c_s = p.mp * p.Lp ** 2 / 4.0                # the centrifugal coefficient of the pendulum
     W = _W_RATIO * w0                           # arm speed amplitude of the pump
     t_lead = 1.0 / omega_f + W * J_a / torque_max + _LEAD_EXTRA  # filter lag + reversal time
+    n_relax, n_grow = float(math.ceil(_T_RELAX / Ts)), float(math.ceil(_T_GROW / Ts))
     return SwingUpSpec(
         V_max=v_max, J=J, mgl=mgl, E_up=2.0 * mgl, m_c=m_c, kappa=m_c / J, w0_sq=w0_sq,
         half_J=0.5 * J, lam=_LAMBDA,
@@ -286,7 +275,8 @@ def swingup_spec(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3):
         inv_B0=1.0 / (_B0_RATIO * m_c * w0_sq),  # relay's linear zone
         W=W, W_grow=_W_GROW, W_max=_W_MAX_RATIO * w0,
         k_center=_K_CENTER_W0 * w0,             # 1/s: arm centring rate
-        r_min=_R_MIN, relax_per_sample=Ts / _T_RELAX, n_relax=float(math.ceil(_T_RELAX / Ts)),
+        r_min=_R_MIN, relax_per_sample=Ts / _T_RELAX, n_relax=n_relax, margin_grow=_MARGIN_GROW,
+        n_grow=n_grow, n_max=n_relax + n_grow,  # the swing-up count saturates at n_max
         theta_soft=_THETA_SOFT, k_soft=_K_SOFT_W0 * w0,
         inv_tau=omega_f / _TAU_OMEGA_F,         # 1/tau of the arm speed servo
         J_a=J_a, c_s=c_s, Dr=p.Dr, Dp=p.Dp, Rm_kt=p.Rm / p.kt, km=p.km,
@@ -339,7 +329,17 @@ def relax_factor(spec, n):
     return spec.r_min if f < spec.r_min else f
 
 
-def arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f):
+def margin_growth(spec, n):
+    """``1 + margin_grow h`` after ``n`` samples, ``h = (n - n_relax) / n_grow`` within [0, 1]."""
+    h = (n - spec.n_relax) / spec.n_grow
+    if h < 0.0:
+        h = 0.0
+    elif h > 1.0:
+        h = 1.0
+    return 1.0 + spec.margin_grow * h
+
+
+def arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f, growth=1.0):
     """The arm speed reference ``r`` in rad/s (steps 1-4 of the module docstring)."""
     w = pendulum_rate(spec, alpha, theta_dot, alpha_dot)
     E = swing_energy(spec, alpha, alpha_dot, w)
@@ -349,7 +349,7 @@ def arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f):
         r = math.copysign(W, B)
     else:
         E_t = spec.E_up * (1.0 + spec.margin_half * (1.0 + math.cos(alpha))
-                           * (1.0 - spec.margin_ramp * f))
+                           * (1.0 - spec.margin_ramp * f) * growth)
         r = W * clamp((E_t - E) * spec.inv_band, 1.0) * clamp(B * spec.inv_B0, 1.0)
         c = math.cos(alpha)
         if c < 0.0:
@@ -378,7 +378,7 @@ def arm_voltage(spec, alpha, theta_dot, alpha_dot, accel):
 def swingup_voltage(spec, theta, alpha, theta_dot, alpha_dot, n):
     """The swing-up motor voltage in V, ``|V| <= V_max``, after ``n`` swing-up samples."""
     f = relax_factor(spec, n)
-    r = arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f)
+    r = arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f, margin_growth(spec, n))
     accel = (r - theta_dot) * spec.inv_tau
     return clamp(arm_voltage(spec, alpha, theta_dot, alpha_dot, accel), spec.V_max)
 
@@ -394,7 +394,7 @@ def next_mode(spec, mode, alpha):
 
 
 def next_swing_count(spec, mode, n):
-    """Swing-up samples after this one: 0 in balance, else ``n + 1`` saturating at ``n_relax``."""
+    """Swing-up samples after this one: 0 in balance, else ``n + 1`` saturating at ``n_max``."""
     if mode != SWING_UP:
         return 0.0
-    return n + 1.0 if n < spec.n_relax else n
+    return n + 1.0 if n < spec.n_max else n

@@ -265,3 +265,17 @@ def test_a_symbolic_matrix_must_be_rational():
     A = sympy.Matrix([[0, 1], [sympy.pi, 0]])
     with pytest.raises(QubegenError, match="A: expected a matrix of rational numbers, got pi"):
         analysis_report(A, [0, 1], [[1, 0]], output_names=("y",))
+
+
+def test_designing_a_gain_does_not_import_sympy():
+    """SymPy's import alone costs 0.3-0.6 s of every start; only the exact analysis
+    (``analysis_report``, G(s), Smith-McMillan) needs it, not the numeric ranks a
+    design and the Monte Carlo use. A fresh interpreter, so earlier tests do not count."""
+    import subprocess
+    import sys
+    code = ("import sys, qubegen.design.gain, qubegen.robust.montecarlo, qubegen.commands; "
+            "import qubegen.analysis.structure as s; "
+            "s.controllability_matrix([[0.0, 1.0], [0.0, 0.0]], [0.0, 1.0]); "
+            "print('sympy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

@@ -17,10 +17,7 @@ import math
 import numpy as np
 
 from qubegen.errors import QubegenError
-from qubegen.analysis.smith_mcmillan import smith_mcmillan_form
-from qubegen.analysis.transfer import (
-    LAPLACE_S, poly_coefficients, polynomials_to_matrix, transfer_polynomials,
-    validate_state_space)
+from qubegen.analysis.state_space import validate_state_space
 
 __all__ = [
     "Analysis",
@@ -135,7 +132,7 @@ def analyze(A, B, C, rtol=None):
     ----------
     A, B, C : array_like
         The state-space matrices (see
-        :func:`qubegen.analysis.transfer.validate_state_space`).
+        :func:`qubegen.analysis.state_space.validate_state_space`).
     rtol : float, optional
         Relative rank tolerance, see :func:`numerical_rank`.
 
@@ -194,6 +191,12 @@ def analysis_report(A, B, C, output_names=("theta", "alpha"), rtol=None):
         If the matrices are invalid, B has more than one column, or
         ``output_names`` does not name each output once.
     """
+    # SymPy only here: the ranks and poles above are numeric, and every gain design
+    # needs them without paying SymPy's import.
+    from qubegen.analysis.smith_mcmillan import smith_mcmillan_form
+    from qubegen.analysis.transfer import (LAPLACE_S, poly_coefficients,
+                                           polynomials_to_matrix, transfer_polynomials)
+
     A_f, B_f, C_f = validate_state_space(A, B, C)
     if B_f.shape[1] != 1:
         raise QubegenError(f"B: expected a single input column (n, 1), got {B_f.shape}")

@@ -26,7 +26,7 @@
  * Real type: double
  *
  * SHA-256 of the specification (canonical JSON, sorted keys):
- *   3cf781c165ab515e9ab52745e4dce1ac1711ebcfd21c6851ccbb800d9310b73f
+ *   b3f2c160339921307bc0d9bd857104adf86e29c099ed018cba38ce8607ac48f6
  *
  * Supervisor and swing-up (SI units; the law's constants derived from the
  * parameter set above):
@@ -34,6 +34,7 @@
  *   QUBE_SWINGUP_V_MAX = 10.0 V
  *   catch window     = 0.29670597283903605 rad from swing-up (QUBE_WINDOW from init),
  *   QUBE_CATCH_V     = 20.0 V, the largest first LQR command of a catch,
+ *   QUBE_MARGIN_CUT  = 0.7, the swing-up margin's factor per refused catch,
  *   fall window      = 0.5235987755982988 rad
  *   QUBE_ARM_LIMIT   = 2.0 rad; the law's soft limit 1.5 rad
  *   catch_rate       = 0.5 rad/s
@@ -124,7 +125,7 @@ extern "C" {
 
 typedef double qube_real_t;
 
-#define QUBE_SPEC_SHA256 "3cf781c165ab515e9ab52745e4dce1ac1711ebcfd21c6851ccbb800d9310b73f"
+#define QUBE_SPEC_SHA256 "b3f2c160339921307bc0d9bd857104adf86e29c099ed018cba38ce8607ac48f6"
 
 /* Sample time, s. */
 #define QUBE_TS (0.001)
@@ -167,6 +168,10 @@ typedef double qube_real_t;
  * fast would saturate the LQR until the arm spins out; swing-up takes its
  * excess energy away and brings it round again. */
 #define QUBE_CATCH_V (20.0)
+/* Each refused catch (once per arrival) multiplies the swing-up law's energy
+ * margin by QUBE_MARGIN_CUT, until qube_ctrl_init(): a pendulum that keeps
+ * arriving too fast is brought up with less energy. */
+#define QUBE_MARGIN_CUT (0.7)
 /* Back to swing-up beyond |wrap(alpha - pi)| > QUBE_FALL_WINDOW, rad. */
 #define QUBE_FALL_WINDOW (0.5235987755982988)
 /* |theta| beyond it latches QUBE_FAULT_ARM_LIMIT, rad. */
@@ -267,6 +272,9 @@ typedef struct {
     unsigned bad_count;     /* consecutive bad samples, up to QUBE_SENSOR_SAMPLES */
     qube_real_t swing_count; /* the law's swing-up samples, 0 on entering swing-up,
                               * saturating at QUBE_LAW_N_MAX */
+    qube_real_t margin_scale; /* the law's energy margin factor, 1 at init, times
+                               * QUBE_MARGIN_CUT at each refused catch */
+    unsigned refusing;      /* 1: the last good sample was a refused catch */
 } qube_ctrl_t;
 
 /* Initialise or reset: the next accepted sample starts the filters at rest;

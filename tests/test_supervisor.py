@@ -68,7 +68,8 @@ def test_the_default_is_the_whole_controller_and_balance_only_keeps_its_hash():
 @pytest.mark.parametrize("change", [
     {"fall_window": math.radians(31.0)}, {"arm_limit": 1.9}, {"catch_rate": 0.4},
     {"stall_voltage": 4.0}, {"stall_speed": 0.4}, {"stall_time": 2.0},
-    {"sensor_timeout": 0.2}, {"swingup_v_max": 9.0}, {"catch_window": math.radians(12.0)}])
+    {"sensor_timeout": 0.2}, {"swingup_v_max": 9.0}, {"catch_window": math.radians(12.0)},
+    {"catch_overdrive": 1.5}, {"margin_cut": 0.8}])
 def test_every_supervisor_field_enters_the_hash(change):
     other = replace(WHOLE, supervisor=replace(SUP, **change))
     assert spec_sha256(other) != spec_sha256(WHOLE)
@@ -93,6 +94,9 @@ def test_the_law_enters_the_hash():
     ({"stall_time": 100.0}, r"^supervisor\.stall_time: expected 1 to 65534 samples"),
     ({"sensor_timeout": 1e-5}, r"^supervisor\.sensor_timeout: expected 1 to 65534 samples"),
     ({"catch_rate": "fast"}, r"^catch_rate: expected a finite real number, got str"),
+    ({"margin_cut": 1.5}, r"^margin_cut: expected a number in \(0, 1\], got 1.5"),
+    ({"margin_cut": 0.0}, r"^margin_cut: expected a number > 0"),
+    ({"catch_overdrive": math.nan}, r"^catch_overdrive: expected a finite real number"),
     ({"swingup": None}, r"^swingup: expected a SwingUpSpec, got NoneType"),
 ])
 def test_bad_supervisor_fields_are_one_line_errors(change, message):

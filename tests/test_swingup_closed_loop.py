@@ -299,6 +299,36 @@ def test_the_margin_grows_when_the_pump_stalls(build_dir):
     assert catch_time(simulate(plant, ReferenceController(no_growth), FROM_HANGING)) is None
 
 
+def test_refused_catches_cut_the_margin_until_the_pendulum_is_caught(build_dir):
+    """The QUBE-Servo 3 set with a pendulum 5 % longer and 5 % lighter arrives too fast
+    again and again; each refused arrival cuts the law's margin by margin_cut, and it is
+    caught and balanced. Without the cut (margin_cut = 1) the arm limit latches."""
+    params = load_parameters("qube_servo3")
+    lin = linear_model(params, "quanser")
+    spec = spec_from_design(design(lin.A, lin.B, "lqr"), params, "quanser")
+    plant = plant_for(params.replace(Lp=params.Lp * 1.05, mp=params.mp * 0.95), "quanser")
+    controller = ReferenceController(spec)
+    result = simulate(plant, controller, FROM_HANGING)
+    assert controller.fault == 0 and result.flags[-1] & FLAG_BALANCING
+    assert deviation_deg(result.x[-1, 1]) < 3.0
+    # independently of the supervisor's count: a sample in the window while swinging is a
+    # refusal, and each run of them one arrival
+    in_window = np.array([deviation_deg(a) for a in result.y[:, 1]]) \
+        <= math.degrees(spec.supervisor.catch_window)
+    refused = (in_window & ((result.flags & FLAG_SWINGING) != 0)).astype(int)
+    arrivals = int(np.sum(np.diff(np.concatenate([[0], refused])) == 1))
+    assert arrivals >= 2
+    assert controller._supervisor._margin_scale == pytest.approx(0.7 ** arrivals, rel=1e-15)
+    c_run = simulate(plant, CController(spec, "double", build_dir), FROM_HANGING)
+    np.testing.assert_array_equal(c_run.u, result.u)
+    np.testing.assert_array_equal(c_run.flags, result.flags)
+    uncut = dataclasses.replace(spec, supervisor=dataclasses.replace(spec.supervisor,
+                                                                     margin_cut=1.0))
+    controller = ReferenceController(uncut)
+    simulate(plant, controller, FROM_HANGING)
+    assert controller.fault == FAULT_ARM_LIMIT
+
+
 def test_float_build_is_bounded_on_the_same_inputs(reference_run, build_dir):
     result, _ = reference_run
     y = result.y.astype(np.float32).astype(float)

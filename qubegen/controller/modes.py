@@ -11,7 +11,7 @@ linearisation; its module docstring says why). The whole controller
   hash, and every field becomes a ``QUBE_LAW_<NAME>`` macro of the generated
   C, documented by :data:`LAW_FIELD_DOCS`;
 * :func:`swingup_spec` ``(params, v_max, omega_f, Ts)``, the constants;
-* :func:`swingup_voltage` ``(sw, theta, alpha, theta_dot, alpha_dot, n)``,
+* :func:`swingup_voltage` ``(sw, theta, alpha, theta_dot, alpha_dot, n, scale)``,
   the voltage in V (the law caps it at ``sw.V_max``), and
   :func:`next_swing_count`, the law's one piece of state: ``n``, the
   swing-up samples since swing-up was entered (0 on entering, one more per
@@ -85,9 +85,10 @@ def swingup_spec(params, v_max, omega_f, Ts):
     return _law_spec(params, v_max=v_max, omega_f=omega_f, Ts=Ts)
 
 
-def swingup_voltage(sw, theta, alpha, theta_dot, alpha_dot, n):
-    """The law's voltage (V, within ``+-sw.V_max``) after ``n`` swing-up samples."""
-    return _law_voltage(sw, theta, alpha, theta_dot, alpha_dot, n)
+def swingup_voltage(sw, theta, alpha, theta_dot, alpha_dot, n, scale=1.0):
+    """The law's voltage (V, within ``+-sw.V_max``) after ``n`` swing-up samples, its energy
+    margin times ``scale`` (the supervisor's cut after refused catches)."""
+    return _law_voltage(sw, theta, alpha, theta_dot, alpha_dot, n, scale)
 
 
 def next_swing_count(sw, n):

@@ -45,6 +45,15 @@ step per sample:
    is held, is refused and caught later (median catch 0.72 s -> 3.56 s, 50
    of 50 balanced either way). 15 V refuses too much (the QUBE-Servo 2's
    range 94.8-96.6 %), 25 V too little for the QUBE-Servo 3 (88.8-90.8 %).
+   A pendulum that arrives too fast keeps doing so when its law's energy
+   margin is too large for it (the QUBE-Servo 3's 63 never-caught failures
+   of seed 0 were refused 13 to 18 times each), so each refused arrival
+   (the first refused sample of a run of them) also multiplies the margin
+   by ``margin_cut`` (0.7, ``QUBE_MARGIN_CUT``) until reset: the
+   QUBE-Servo 3 set +-10 % then succeeds in 98.8-99.2 % (1-6 faults), the
+   QUBE-Servo 2's range in 97.2-98.1 % and Quanser's damping in 100.0 %
+   (seeds 0-5). 0.5 costs Quanser's damping up to 0.5 % and brings
+   faults; 0.85 costs the QUBE-Servo 3 1-1.5 %.
    From ``BALANCING``, only ``|wrap(alpha - pi)| > fall_window``
    goes back to ``SWINGING`` (hysteresis). A catch from ``SWINGING`` sets the
    arm offset to ``theta - theta_ref``, so the arm reference starts where
@@ -152,6 +161,8 @@ class Supervisor:
         self._bad = 0
         self._offset = 0.0
         self._n = 0.0  # the law's swing-up sample count
+        self._margin_scale = 1.0  # the law's energy margin, cut by refused catches
+        self._refusing = False  # the last good sample was a refused catch
 
     def step(self, ctrl, theta, alpha, theta_ref):
         """One sample of ``ctrl`` (the ReferenceController whose filters this uses); volts."""
@@ -168,8 +179,12 @@ class Supervisor:
         u = ctrl._accept(theta, alpha, d_theta - offset, e_alpha)
         if u is None:
             return self._bad_sample(ctrl)
-        if self.mode == MODE_SWINGING and mode == MODE_BALANCING and abs(u) > self._catch_v:
+        refused = self.mode == MODE_SWINGING and mode == MODE_BALANCING and abs(u) > self._catch_v
+        if refused:
             mode, offset = MODE_SWINGING, 0.0  # too fast to catch: swing-up takes the excess
+            if not self._refusing:
+                self._margin_scale *= self._sup.margin_cut  # once per arrival
+        self._refusing = refused
         self._bad = 0
         self.mode = mode
         self._offset = offset
@@ -223,7 +238,8 @@ class Supervisor:
     def _swing(self, ctrl, theta, alpha):
         """The swing-up law (with its soft arm limit), the swing-up cap, the law's count."""
         law = self._sup.swingup
-        u = swingup_voltage(law, theta, alpha, ctrl._theta_dot, ctrl._alpha_dot, self._n)
+        u = swingup_voltage(law, theta, alpha, ctrl._theta_dot, ctrl._alpha_dot, self._n,
+                            self._margin_scale)
         self._n = next_swing_count(law, self._n)
         ctrl._status = FLAG_SWINGING
         v_max = self._cap

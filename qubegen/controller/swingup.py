@@ -85,17 +85,19 @@ the catch at 17 degrees. Its third: the margin's growth ``margin_grow``
 (derived from the QUBE-Servo 2 set with Quanser's damping, the law swung
 up 80.3 % of ``--damping quanser``, seeds 0, 1, 81.2 %; now 99.6 %, 99.8 %;
 every other set and range the same or better), and the supervisor's catch
-gate. Tried and dropped: the arm speed to 0 near upright once the energy
+gate with its cut of the margin (``scale``, see
+:mod:`qubegen.controller.supervisor`). Tried and dropped: the arm speed to 0 near upright once the energy
 suffices; a larger ``W``, a stiffer or growing braking curve, another lead.
 
 Result (the whole controller), 1,000 runs each, noise and quantization,
-10 s, seeds 0 to 5: 97.3, 97.0, 97.3, 97.5, 98.1, 97.8 % success, catch
-median 0.81 s, no fault. Every failure (27 of seed 0) is a pendulum never
+10 s, seeds 0 to 5: 97.4, 97.2, 97.4, 97.5, 98.1, 97.8 % success, catch
+median 0.81 s, no fault. Every failure (26 of seed 0) is a pendulum never
 caught, with ``Dp >= 4.4e-4`` and a weaker motor, the pump's limit cycle
 short of the window at 10 V nearly all the time (11 V: 99.3 %).
 The shipped sets, 50 noise seeds: all caught and balanced, catch median
-``qube_servo2`` 3.6 s, ``qube_servo3`` 3.6 s, ``long_pendulum`` 4.1 s. The
-paper's damping on every run: 51.9 %; Quanser's: 99.9-100.0 %.
+``qube_servo2`` 3.6 s, ``qube_servo3`` 3.0 s, ``long_pendulum`` 4.1 s; the
+QUBE-Servo 3 set +-10 %: 98.8-99.2 %. The paper's damping on every run:
+51.9 %; Quanser's: 100.0 %.
 
 Assumptions: the model of :mod:`qubegen.model.nonlinear` (``quanser``
 variant) with the nominal parameters in the servo; velocities from the
@@ -109,13 +111,9 @@ catch). The supervisor's arm limit :data:`ARM_LIMIT` is proposed here too.
 from dataclasses import dataclass
 import math
 
+from qubegen.controller.reference import PI, wrap_angle
 from qubegen.errors import ParameterError
 from qubegen.model.params import Parameters
-
-#: pi as a double (the C uses the same literal).
-PI = math.pi
-#: 2 pi as a double.
-TWO_PI = 2.0 * math.pi
 
 #: Default swing-up voltage cap in V (``QUBE_SWINGUP_V_MAX``), the issue's <= 10 V.
 SWINGUP_V_MAX = 10.0
@@ -293,16 +291,6 @@ def clamp(x, limit):
     return x
 
 
-def wrap_angle(x):
-    """``x - 2 pi k`` in ``[-pi, pi)``, exactly as :func:`qubegen.controller.reference.wrap_angle`."""
-    r = math.fmod(x, TWO_PI)
-    if r >= PI:
-        r -= TWO_PI
-    elif r < -PI:
-        r += TWO_PI
-    return r
-
-
 def pendulum_rate(spec, alpha, theta_dot, alpha_dot):
     """``w = alpha_dot + kappa cos(alpha) theta_dot`` in rad/s (momentum over ``J``)."""
     return alpha_dot + spec.kappa * math.cos(alpha) * theta_dot
@@ -339,8 +327,8 @@ def margin_growth(spec, n):
     return 1.0 + spec.margin_grow * h
 
 
-def arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f, growth=1.0):
-    """The arm speed reference ``r`` in rad/s (steps 1-4 of the module docstring)."""
+def arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f, growth=1.0, scale=1.0):
+    """The arm speed reference ``r`` in rad/s (steps 1-4); ``scale`` multiplies the margin."""
     w = pendulum_rate(spec, alpha, theta_dot, alpha_dot)
     E = swing_energy(spec, alpha, alpha_dot, w)
     B = pump_sensitivity(spec, alpha, alpha_dot, w)
@@ -348,7 +336,7 @@ def arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f, growth=1.0)
     if E < spec.E_kick:
         r = math.copysign(W, B)
     else:
-        E_t = spec.E_up * (1.0 + spec.margin_half * (1.0 + math.cos(alpha))
+        E_t = spec.E_up * (1.0 + spec.margin_half * scale * (1.0 + math.cos(alpha))
                            * (1.0 - spec.margin_ramp * f) * growth)
         r = W * clamp((E_t - E) * spec.inv_band, 1.0) * clamp(B * spec.inv_B0, 1.0)
         c = math.cos(alpha)
@@ -375,10 +363,11 @@ def arm_voltage(spec, alpha, theta_dot, alpha_dot, accel):
     return spec.Rm_kt * (m_eff * accel - f1 + m12_j * f2) + spec.km * theta_dot
 
 
-def swingup_voltage(spec, theta, alpha, theta_dot, alpha_dot, n):
-    """The swing-up motor voltage in V, ``|V| <= V_max``, after ``n`` swing-up samples."""
+def swingup_voltage(spec, theta, alpha, theta_dot, alpha_dot, n, scale=1.0):
+    """The swing-up voltage (V, ``|V| <= V_max``) after ``n`` samples, the margin times ``scale``."""
     f = relax_factor(spec, n)
-    r = arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f, margin_growth(spec, n))
+    r = arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f, margin_growth(spec, n),
+                            scale)
     accel = (r - theta_dot) * spec.inv_tau
     return clamp(arm_voltage(spec, alpha, theta_dot, alpha_dot, accel), spec.V_max)
 

@@ -26,7 +26,7 @@
  * Real type: double
  *
  * SHA-256 of the specification (canonical JSON, sorted keys):
- *   b3f2c160339921307bc0d9bd857104adf86e29c099ed018cba38ce8607ac48f6
+ *   02c0aeed17990565bbcad8901d1d743baa52d84eb379c1ae815fccdb3b5b0c73
  *
  * Supervisor and swing-up (SI units; the law's constants derived from the
  * parameter set above):
@@ -125,7 +125,7 @@ extern "C" {
 
 typedef double qube_real_t;
 
-#define QUBE_SPEC_SHA256 "b3f2c160339921307bc0d9bd857104adf86e29c099ed018cba38ce8607ac48f6"
+#define QUBE_SPEC_SHA256 "02c0aeed17990565bbcad8901d1d743baa52d84eb379c1ae815fccdb3b5b0c73"
 
 /* Sample time, s. */
 #define QUBE_TS (0.001)
@@ -163,15 +163,17 @@ typedef double qube_real_t;
  * takes it; from init a start within QUBE_WINDOW balances at once). */
 #define QUBE_CATCH_WINDOW (0.29670597283903605)
 /* A catch is refused (swing-up goes on) when the LQR's first command, the
- * arm error 0, exceeds |u| > QUBE_CATCH_V, V (catch_overdrive
+ * arm error 0, has |u| > QUBE_CATCH_V (V; catch_overdrive
  * 1.3333333333333333 times QUBE_V_MAX): a pendulum that
  * fast would saturate the LQR until the arm spins out; swing-up takes its
  * excess energy away and brings it round again. */
 #define QUBE_CATCH_V (20.0)
 /* Each refused catch (once per arrival) multiplies the swing-up law's energy
- * margin by QUBE_MARGIN_CUT, until qube_ctrl_init(): a pendulum that keeps
- * arriving too fast is brought up with less energy. */
+ * margin by QUBE_MARGIN_CUT while the product stays >= QUBE_MARGIN_FLOOR: a
+ * pendulum that keeps arriving too fast is brought up with less energy. A
+ * catch restores the margin (a later fall swings up afresh). */
 #define QUBE_MARGIN_CUT (0.7)
+#define QUBE_MARGIN_FLOOR (0.05)
 /* Back to swing-up beyond |wrap(alpha - pi)| > QUBE_FALL_WINDOW, rad. */
 #define QUBE_FALL_WINDOW (0.5235987755982988)
 /* |theta| beyond it latches QUBE_FAULT_ARM_LIMIT, rad. */
@@ -272,8 +274,8 @@ typedef struct {
     unsigned bad_count;     /* consecutive bad samples, up to QUBE_SENSOR_SAMPLES */
     qube_real_t swing_count; /* the law's swing-up samples, 0 on entering swing-up,
                               * saturating at QUBE_LAW_N_MAX */
-    qube_real_t margin_scale; /* the law's energy margin factor, 1 at init, times
-                               * QUBE_MARGIN_CUT at each refused catch */
+    qube_real_t margin_scale; /* the law's energy margin factor: 1 at init and at
+                               * a catch, times QUBE_MARGIN_CUT per refused one */
     unsigned refusing;      /* 1: the last good sample was a refused catch */
 } qube_ctrl_t;
 

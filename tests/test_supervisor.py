@@ -69,7 +69,7 @@ def test_the_default_is_the_whole_controller_and_balance_only_keeps_its_hash():
     {"fall_window": math.radians(31.0)}, {"arm_limit": 1.9}, {"catch_rate": 0.4},
     {"stall_voltage": 4.0}, {"stall_speed": 0.4}, {"stall_time": 2.0},
     {"sensor_timeout": 0.2}, {"swingup_v_max": 9.0}, {"catch_window": math.radians(12.0)},
-    {"catch_overdrive": 1.5}, {"margin_cut": 0.8}])
+    {"catch_overdrive": 1.5}, {"margin_cut": 0.8}, {"margin_floor": 0.1}])
 def test_every_supervisor_field_enters_the_hash(change):
     other = replace(WHOLE, supervisor=replace(SUP, **change))
     assert spec_sha256(other) != spec_sha256(WHOLE)
@@ -96,8 +96,10 @@ def test_the_law_enters_the_hash():
     ({"catch_rate": "fast"}, r"^catch_rate: expected a finite real number, got str"),
     ({"margin_cut": 1.5}, r"^margin_cut: expected a number in \(0, 1\], got 1.5"),
     ({"margin_cut": 0.0}, r"^margin_cut: expected a number > 0"),
+    ({"margin_floor": 2.0}, r"^margin_floor: expected a number in \(0, 1\], got 2.0"),
     ({"catch_overdrive": math.nan}, r"^catch_overdrive: expected a finite real number"),
     ({"swingup": None}, r"^swingup: expected a SwingUpSpec, got NoneType"),
+    ({"swingup": replace(SUP.swingup, n_grow=0.0)}, r"^swingup\.n_grow: expected a number > 0"),
 ])
 def test_bad_supervisor_fields_are_one_line_errors(change, message):
     with pytest.raises(ParameterError, match=message) as error:
@@ -137,6 +139,40 @@ def test_the_kick_from_rest_drives_the_motor():
     u, status = steps(ReferenceController(WHOLE), [(0.0, 0.0, 0.0)])[0]
     assert u == SUP.swingup_v_max and status == FLAG_SWINGING | FLAG_SATURATED
     assert swingup_voltage(SUP.swingup, 0.0, 0.0, 0.0, 0.0, 0.0) == SUP.swingup.V_max
+
+
+def _arrive(controller, speed):
+    """From 120 degrees (held 60 ms: the filters settle) into the catch window at ``speed``
+    deg/s. The arm reads still while the law drives it, so the sequence must stay short of
+    the stall time."""
+    degrees, e = 120.0, math.radians(120.0)
+    for _ in range(60):
+        controller.step(0.0, tilt(degrees), 0.0)
+    while abs(e) > SUP.catch_window:  # the controller's own test of the window
+        degrees -= speed * WHOLE.Ts
+        controller.step(0.0, tilt(degrees), 0.0)
+        e = wrap_angle(tilt(degrees) - PI)
+    for _ in range(5):  # a few more samples inside: still the same arrival
+        controller.step(0.0, tilt(degrees), 0.0)
+
+
+def test_refused_arrivals_cut_the_margin_to_the_floor_and_a_catch_restores_it():
+    """One cut per too-fast arrival (not per sample), none below margin_floor, and the next
+    swing-up after a catch starts with the whole margin: a run of knock-downs cannot
+    leave the law too weak to bring the pendulum up."""
+    controller = ReferenceController(WHOLE)
+    sup = controller._supervisor
+    expected = 1.0
+    for _ in range(12):
+        _arrive(controller, 1500.0)
+        assert sup.mode == MODE_SWINGING
+        if expected * SUP.margin_cut >= SUP.margin_floor:
+            expected *= SUP.margin_cut
+        assert sup._margin_scale == expected
+    assert expected == SUP.margin_cut ** 8  # 0.7^8 = 0.058 >= 0.05 > 0.7^9
+    _arrive(controller, 200.0)  # slow: caught
+    assert controller.fault == 0
+    assert sup.mode == MODE_BALANCING and sup._margin_scale == 1.0
 
 
 def test_catch_fall_and_hysteresis():

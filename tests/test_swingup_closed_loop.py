@@ -318,7 +318,16 @@ def test_refused_catches_cut_the_margin_until_the_pendulum_is_caught(build_dir):
     refused = (in_window & ((result.flags & FLAG_SWINGING) != 0)).astype(int)
     arrivals = int(np.sum(np.diff(np.concatenate([[0], refused])) == 1))
     assert arrivals >= 2
-    assert controller._supervisor._margin_scale == pytest.approx(0.7 ** arrivals, rel=1e-15)
+    # the controller replayed on the run's own measurements: the margin's scale just
+    # before the catch is one cut per arrival, and the catch restores it
+    replay = ReferenceController(spec)
+    scales = []
+    for y, reference in zip(result.y, result.theta_ref):
+        replay.step(y[0], y[1], reference)
+        scales.append(replay._supervisor._margin_scale)
+    caught = int(np.argmax((result.flags & FLAG_BALANCING) != 0))
+    assert scales[caught - 1] == pytest.approx(0.7 ** arrivals, rel=1e-15)
+    assert scales[caught] == 1.0
     c_run = simulate(plant, CController(spec, "double", build_dir), FROM_HANGING)
     np.testing.assert_array_equal(c_run.u, result.u)
     np.testing.assert_array_equal(c_run.flags, result.flags)

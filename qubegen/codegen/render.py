@@ -45,8 +45,8 @@ _FILTER_FORMULAS = {
 _MATH_FUNCTIONS = {"double": ("fabs", "fmod", "cos", "sin", "copysign"),
                    "float": ("fabsf", "fmodf", "cosf", "sinf", "copysignf")}
 #: Numbers of the supervisor, as SupervisorSpec names them (the macros' values).
-_SUPERVISOR_NUMBERS = ("swingup_v_max", "catch_overdrive", "margin_cut", "fall_window",
-                       "arm_limit", "catch_rate", "stall_voltage", "stall_speed", "stall_time",
+_SUPERVISOR_NUMBERS = ("swingup_v_max", "catch_overdrive", "margin_cut", "margin_floor",
+                       "fall_window", "arm_limit", "catch_rate", "stall_voltage", "stall_speed", "stall_time",
                        "sensor_timeout")
 
 

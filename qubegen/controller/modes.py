@@ -105,3 +105,5 @@ def check_law(sw):
         if isinstance(value, bool) or not isinstance(value, float) or not math.isfinite(value):
             raise ParameterError(
                 f"swingup.{item.name}: expected a finite float, got {value!r}")
+    if not sw.n_grow > 0.0:  # the margin's growth divides by it
+        raise ParameterError(f"swingup.n_grow: expected a number > 0, got {sw.n_grow!r}")

@@ -186,11 +186,13 @@ class SupervisorSpec:
         a pendulum arriving faster stays in swing-up, which takes its excess
         energy away, and comes round again (``> 0``; default 4/3: 20 V at
         the paper's 15 V).
-    margin_cut : float
+    margin_cut, margin_floor : float
         Each refused catch (each arrival, not each sample) multiplies the
-        swing-up law's energy margin by it, until ``qube_ctrl_init``
-        (``QUBE_MARGIN_CUT``, in ``(0, 1]``; 1 never cuts; default 0.7): a
-        pendulum that keeps arriving too fast is brought up with less.
+        swing-up law's energy margin by ``margin_cut`` while the product stays
+        at least ``margin_floor``, and a catch restores it (``QUBE_MARGIN_CUT``,
+        ``QUBE_MARGIN_FLOOR``, both in ``(0, 1]``; defaults 0.7 and 0.05, at
+        most 8 cuts; ``margin_cut`` 1 never cuts): a pendulum that keeps
+        arriving too fast is brought up with less.
     fall_window : float
         Hysteresis: balancing goes back to swing-up when
         ``|wrap(alpha - pi)| > fall_window``, at least the catch window.
@@ -217,6 +219,7 @@ class SupervisorSpec:
     catch_window: float = None
     catch_overdrive: float = 4.0 / 3.0
     margin_cut: float = 0.7
+    margin_floor: float = 0.05
     fall_window: float = math.radians(30.0)
     arm_limit: float = 2.0
     catch_rate: float = 0.5
@@ -231,7 +234,7 @@ class SupervisorSpec:
         if self.catch_window is None:
             object.__setattr__(self, "catch_window", self.swingup.catch_enter)
         for name in ("swingup_v_max", "catch_window", "catch_overdrive", "margin_cut",
-                     "fall_window",
+                     "margin_floor", "fall_window",
                      "arm_limit", "catch_rate",
                      "stall_voltage", "stall_time", "sensor_timeout"):
             value = _finite_float(name, getattr(self, name))
@@ -242,8 +245,10 @@ class SupervisorSpec:
         if not value >= 0.0:
             raise ParameterError(f"stall_speed: expected a number >= 0, got {value!r}")
         object.__setattr__(self, "stall_speed", value)
-        if self.margin_cut > 1.0:
-            raise ParameterError(f"margin_cut: expected a number in (0, 1], got {self.margin_cut!r}")
+        for name in ("margin_cut", "margin_floor"):
+            if getattr(self, name) > 1.0:
+                raise ParameterError(
+                    f"{name}: expected a number in (0, 1], got {getattr(self, name)!r}")
         if self.fall_window > math.pi:
             raise ParameterError(
                 f"fall_window: expected at most pi rad, got {self.fall_window!r}")

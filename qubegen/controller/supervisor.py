@@ -43,17 +43,22 @@ step per sample:
    0-2, 72.3-73.4 % with 266-277 arm-limit faults -> 92.7-93.2 % with 9-12.
    Its price: the nominal QUBE-Servo 3, whose first arrival asks 36 V and
    is held, is refused and caught later (median catch 0.72 s -> 3.56 s, 50
-   of 50 balanced either way). 15 V refuses too much (the QUBE-Servo 2's
-   range 94.8-96.6 %), 25 V too little for the QUBE-Servo 3 (88.8-90.8 %).
+   of 50 balanced either way; with the margin's cut below, 3.0 s). 15 V
+   refuses too much (the QUBE-Servo 2's range 94.8-96.6 %), 25 V too
+   little for the QUBE-Servo 3 (88.8-90.8 %).
    A pendulum that arrives too fast keeps doing so when its law's energy
    margin is too large for it (the QUBE-Servo 3's 63 never-caught failures
    of seed 0 were refused 13 to 18 times each), so each refused arrival
    (the first refused sample of a run of them) also multiplies the margin
-   by ``margin_cut`` (0.7, ``QUBE_MARGIN_CUT``) until reset: the
-   QUBE-Servo 3 set +-10 % then succeeds in 98.8-99.2 % (1-6 faults), the
+   by ``margin_cut`` (0.7, ``QUBE_MARGIN_CUT``), never below
+   ``margin_floor`` (0.05, at most 8 cuts), and a catch restores it, so
+   knock-downs cannot pile cuts up until the law is too weak for the
+   pendulum (kept for good, four cuts left the default set uncaught). The
+   QUBE-Servo 3 set +-10 % then succeeds in 98.6-99.4 % (1-6 faults), the
    QUBE-Servo 2's range in 97.2-98.1 % and Quanser's damping in 100.0 %
-   (seeds 0-5). 0.5 costs Quanser's damping up to 0.5 % and brings
-   faults; 0.85 costs the QUBE-Servo 3 1-1.5 %.
+   (seeds 0-5). A cut of 0.5 costs Quanser's damping up to 0.5 % and brings
+   faults, 0.85 costs the QUBE-Servo 3 1-1.5 %; a floor of 0.1 costs it
+   0.7 %.
    From ``BALANCING``, only ``|wrap(alpha - pi)| > fall_window``
    goes back to ``SWINGING`` (hysteresis). A catch from ``SWINGING`` sets the
    arm offset to ``theta - theta_ref``, so the arm reference starts where
@@ -182,8 +187,11 @@ class Supervisor:
         refused = self.mode == MODE_SWINGING and mode == MODE_BALANCING and abs(u) > self._catch_v
         if refused:
             mode, offset = MODE_SWINGING, 0.0  # too fast to catch: swing-up takes the excess
-            if not self._refusing:
-                self._margin_scale *= self._sup.margin_cut  # once per arrival
+            if not self._refusing and self._margin_scale * self._sup.margin_cut >= \
+                    self._sup.margin_floor:
+                self._margin_scale *= self._sup.margin_cut  # once per arrival, to the floor
+        elif self.mode == MODE_SWINGING and mode == MODE_BALANCING:
+            self._margin_scale = 1.0  # caught: the next swing-up starts afresh
         self._refusing = refused
         self._bad = 0
         self.mode = mode

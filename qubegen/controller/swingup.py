@@ -83,7 +83,7 @@ speed, which sent the 24 cm pendulum and the QUBE-Servo 3 into the arm
 limit); the margin from the damping loss ``L``; the braking curve; ``k_up``;
 the catch at 17 degrees. Its third: the margin's growth ``margin_grow``
 (derived from the QUBE-Servo 2 set with Quanser's damping, the law swung
-up 80.3 % of ``--damping quanser``, seeds 0, 1, 81.2 %; now 99.6 %, 99.8 %;
+up 80.3 % of ``--damping quanser``, seeds 0, 1, 81.2 %; now 99.7 %, 99.8 %;
 every other set and range the same or better), and the supervisor's catch
 gate with its cut of the margin (``scale``, see
 :mod:`qubegen.controller.supervisor`). Tried and dropped: the arm speed to 0 near upright once the energy
@@ -96,7 +96,7 @@ caught, with ``Dp >= 4.4e-4`` and a weaker motor, the pump's limit cycle
 short of the window at 10 V nearly all the time (11 V: 99.3 %).
 The shipped sets, 50 noise seeds: all caught and balanced, catch median
 ``qube_servo2`` 3.6 s, ``qube_servo3`` 3.0 s, ``long_pendulum`` 4.1 s; the
-QUBE-Servo 3 set +-10 %: 98.8-99.2 %. The paper's damping on every run:
+QUBE-Servo 3 set +-10 %: 98.6-99.4 %. The paper's damping on every run:
 51.9 %; Quanser's: 100.0 %.
 
 Assumptions: the model of :mod:`qubegen.model.nonlinear` (``quanser``

@@ -155,6 +155,28 @@ static unsigned next_mode(const qube_ctrl_t *c, qube_real_t abs_e_alpha, qube_re
     return QUBE_MODE_SWINGING;
 }
 
+/* The catch gate on this sample's mode: a catch from swinging whose first
+ * command u exceeds QUBE_CATCH_V stays SWINGING (offset 0) and, once per
+ * arrival, cuts the law's margin by QUBE_MARGIN_CUT to QUBE_MARGIN_FLOOR; a
+ * catch taken restores the margin. */
+static unsigned gate_catch(qube_ctrl_t *c, unsigned mode, qube_real_t u, qube_real_t *offset)
+{
+    int catch_now = c->mode == QUBE_MODE_SWINGING && mode == QUBE_MODE_BALANCING;
+    int refused = catch_now && fabs(u) > QUBE_CATCH_V;
+
+    if (refused) {
+        mode = QUBE_MODE_SWINGING; /* too fast to catch: swing-up takes the excess */
+        *offset = 0.0;
+        if (!c->refusing && c->margin_scale * QUBE_MARGIN_CUT >= QUBE_MARGIN_FLOOR) {
+            c->margin_scale *= QUBE_MARGIN_CUT; /* once per arrival, to the floor */
+        }
+    } else if (catch_now) {
+        c->margin_scale = 1.0; /* caught: the next swing-up starts afresh */
+    }
+    c->refusing = refused ? 1u : 0u;
+    return mode;
+}
+
 /* Balancing: the LQR command clipped to +-QUBE_V_MAX, then the arm offset
  * one QUBE_CATCH_STEP towards 0. */
 static qube_real_t balance_output(qube_ctrl_t *c, qube_real_t u)
@@ -328,7 +350,6 @@ qube_real_t qube_ctrl_step(qube_ctrl_t *c, qube_real_t theta, qube_real_t alpha,
     qube_real_t offset = 0.0;
     qube_real_t u = 0.0;
     unsigned mode;
-    int refused;
 
     if (c->fault != 0u) {
         c->status = QUBE_CTRL_FAULT;
@@ -348,18 +369,7 @@ qube_real_t qube_ctrl_step(qube_ctrl_t *c, qube_real_t theta, qube_real_t alpha,
         return bad_sample(c);
     }
     c->bad_count = 0u;
-    refused = c->mode == QUBE_MODE_SWINGING && mode == QUBE_MODE_BALANCING
-              && fabs(u) > QUBE_CATCH_V;
-    if (refused) {
-        mode = QUBE_MODE_SWINGING; /* too fast to catch: swing-up takes the excess */
-        offset = 0.0;
-        if (!c->refusing && c->margin_scale * QUBE_MARGIN_CUT >= QUBE_MARGIN_FLOOR) {
-            c->margin_scale *= QUBE_MARGIN_CUT; /* once per arrival, to the floor */
-        }
-    } else if (c->mode == QUBE_MODE_SWINGING && mode == QUBE_MODE_BALANCING) {
-        c->margin_scale = 1.0; /* caught: the next swing-up starts afresh */
-    }
-    c->refusing = refused ? 1u : 0u;
+    mode = gate_catch(c, mode, u, &offset);
     c->mode = mode;
     c->arm_offset = offset;
     if (mode == QUBE_MODE_BALANCING) {

@@ -46,8 +46,8 @@ _MATH_FUNCTIONS = {"double": ("fabs", "fmod", "cos", "sin", "copysign"),
                    "float": ("fabsf", "fmodf", "cosf", "sinf", "copysignf")}
 #: Numbers of the supervisor, as SupervisorSpec names them (the macros' values).
 _SUPERVISOR_NUMBERS = ("swingup_v_max", "catch_overdrive", "margin_cut", "margin_floor",
-                       "fall_window", "arm_limit", "catch_rate", "stall_voltage", "stall_speed", "stall_time",
-                       "sensor_timeout")
+                       "fall_window", "arm_limit", "catch_rate", "stall_voltage",
+                       "stall_speed", "stall_time", "sensor_timeout")
 
 
 def template_environment():
@@ -137,8 +137,8 @@ def supervisor_context(spec, real="double"):
     dict
         ``law_name``; ``design`` and ``macros`` (the supervisor's numbers as
         double literals and as literals of type ``real``, plus ``catch_step``
-        = ``catch_rate Ts``, ``catch_window`` and ``catch_voltage``); ``stall_samples`` and ``sensor_samples``
-        (ints); ``law``: ``(NAME, literal of type real, comment)`` for every
+        = ``catch_rate Ts``, ``catch_window`` and ``catch_voltage``);
+        ``stall_samples`` and ``sensor_samples`` (ints); ``law``: ``(NAME, literal of type real, comment)`` for every
         constant of the swing-up law, in its field order.
     """
     sup = spec.supervisor

@@ -303,12 +303,12 @@ class ReferenceController:
             return u
         if self._z_reference is None:  # the first balance sample: nothing to feed
             self._z_reference = reference
-        z = _clamp(self._z + self.spec.integral_feed * (reference - self._z_reference),
-                   self._z_max)
+        z = clamp(self._z + self.spec.integral_feed * (reference - self._z_reference),
+                  self._z_max)
         self._z_reference = reference
         v = u - k_i * z
         if -self.spec.V_max <= v <= self.spec.V_max:
-            z = _clamp(z + self.spec.Ts * e_theta, self._z_max)
+            z = clamp(z + self.spec.Ts * e_theta, self._z_max)
         self._z = z
         return v
 
@@ -340,8 +340,9 @@ class ReferenceController:
         return 0.0
 
 
-def _clamp(x, limit):
-    """``x`` limited to ``[-limit, limit]``."""
+def clamp(x, limit):
+    """``x`` limited to ``[-limit, limit]`` (``limit > 0``): two comparisons, no arithmetic,
+    as the C's ``clamp``."""
     if x > limit:
         return limit
     if x < -limit:

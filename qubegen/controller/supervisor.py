@@ -70,7 +70,8 @@ step per sample:
 5. **Filters and balance command**, as the balance-only controller, with the
    arm error ``(theta - theta_ref) - offset`` (then the catch gate of 4).
    The velocity filters run in every mode, so the first balance sample
-   after a catch uses settled estimates: no kick. A sample even a restart cannot make finite is bad
+   after a catch uses settled estimates: no kick. A sample even a restart
+   cannot make finite is bad
    input (2) and changes no mode.
 6. **Output.** ``BALANCING``: ``u`` clipped to ``+-V_max`` (``FLAG_SATURATED``),
    then the offset moves ``catch_rate Ts`` towards 0, and the law's
@@ -184,15 +185,7 @@ class Supervisor:
         u = ctrl._accept(theta, alpha, d_theta - offset, e_alpha)
         if u is None:
             return self._bad_sample(ctrl)
-        refused = self.mode == MODE_SWINGING and mode == MODE_BALANCING and abs(u) > self._catch_v
-        if refused:
-            mode, offset = MODE_SWINGING, 0.0  # too fast to catch: swing-up takes the excess
-            if not self._refusing and self._margin_scale * self._sup.margin_cut >= \
-                    self._sup.margin_floor:
-                self._margin_scale *= self._sup.margin_cut  # once per arrival, to the floor
-        elif self.mode == MODE_SWINGING and mode == MODE_BALANCING:
-            self._margin_scale = 1.0  # caught: the next swing-up starts afresh
-        self._refusing = refused
+        mode, offset = self._gate_catch(mode, offset, u)
         self._bad = 0
         self.mode = mode
         self._offset = offset
@@ -223,6 +216,20 @@ class Supervisor:
         elif abs_e_alpha <= self.spec.window:
             return MODE_BALANCING, self._offset  # an upright start: the balance-only controller
         return MODE_SWINGING, 0.0
+
+    def _gate_catch(self, mode, offset, u):
+        """The catch gate of step 4 on this sample's (mode, offset), the margin's cut with it."""
+        catch_now = self.mode == MODE_SWINGING and mode == MODE_BALANCING
+        refused = catch_now and abs(u) > self._catch_v
+        if refused:
+            mode, offset = MODE_SWINGING, 0.0  # too fast to catch: swing-up takes the excess
+            if not self._refusing and self._margin_scale * self._sup.margin_cut >= \
+                    self._sup.margin_floor:
+                self._margin_scale *= self._sup.margin_cut  # once per arrival, to the floor
+        elif catch_now:
+            self._margin_scale = 1.0  # caught: the next swing-up starts afresh
+        self._refusing = refused
+        return mode, offset
 
     def _balance(self, ctrl, u):
         """Saturation of the balance command, then the arm offset's ramp to 0."""

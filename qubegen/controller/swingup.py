@@ -111,7 +111,7 @@ catch). The supervisor's arm limit :data:`ARM_LIMIT` is proposed here too.
 from dataclasses import dataclass
 import math
 
-from qubegen.controller.reference import PI, wrap_angle
+from qubegen.controller.reference import PI, clamp, wrap_angle
 from qubegen.errors import ParameterError
 from qubegen.model.params import Parameters
 
@@ -280,15 +280,6 @@ def swingup_spec(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3):
         J_a=J_a, c_s=c_s, Dr=p.Dr, Dp=p.Dp, Rm_kt=p.Rm / p.kt, km=p.km,
         catch_enter=_CATCH_ENTER, catch_exit=_CATCH_EXIT, arm_limit=ARM_LIMIT,
         k_up=min(_K_UP_MAX, _K_UP * (c_s / m_c) ** 2))  # c_s / m_c = Lp / (2 Lr) for a rod
-
-
-def clamp(x, limit):
-    """``x`` limited to ``[-limit, limit]`` (``limit > 0``): two comparisons, no arithmetic."""
-    if x > limit:
-        return limit
-    if x < -limit:
-        return -limit
-    return x
 
 
 def pendulum_rate(spec, alpha, theta_dot, alpha_dot):

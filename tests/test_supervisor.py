@@ -8,6 +8,7 @@ which init clears). The closed loops are in tests/test_swingup_closed_loop.py.
 """
 from dataclasses import replace
 import math
+import re
 import shutil
 
 import numpy as np
@@ -100,6 +101,12 @@ def test_the_law_enters_the_hash():
     ({"catch_overdrive": math.nan}, r"^catch_overdrive: expected a finite real number"),
     ({"swingup": None}, r"^swingup: expected a SwingUpSpec, got NoneType"),
     ({"swingup": replace(SUP.swingup, n_grow=0.0)}, r"^swingup\.n_grow: expected a number > 0"),
+    ({"swingup": replace(SUP.swingup, n_max=SUP.swingup.n_relax)},
+     "^" + re.escape(f"swingup.n_max: expected at least n_relax + n_grow = "
+                     f"{SUP.swingup.n_relax + SUP.swingup.n_grow!r}, got {SUP.swingup.n_relax!r}")
+     + "$"),
+    ({"catch_overdrive": 1e308}, r"^supervisor\.catch_overdrive: expected catch_overdrive V_max "
+                                 r"\(QUBE_CATCH_V\) finite, got 1e\+308"),
 ])
 def test_bad_supervisor_fields_are_one_line_errors(change, message):
     with pytest.raises(ParameterError, match=message) as error:

@@ -13,7 +13,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from qubegen.controller import modes
 from qubegen.controller import swingup as su
+from qubegen.controller.reference import wrap_angle
 from qubegen.design.gain import PAPER_Q_DIAGONAL, PAPER_R, design
 from qubegen.errors import ParameterError
 from qubegen.model import eom
@@ -157,22 +159,13 @@ def test_pump_is_slowed_above_horizontal_by_k_up():
         assert abs(r0) > 0.1 * SPEC.W
 
 
-def test_modes_have_hysteresis_and_the_count_saturates():
-    up = math.pi
-    assert su.next_mode(SPEC, su.SWING_UP, 0.0) == su.SWING_UP
-    enter = math.degrees(SPEC.catch_enter)
-    assert 10.0 <= enter <= 20.0  # inside the paper's 20 degree window
-    assert su.next_mode(SPEC, su.SWING_UP, up + math.radians(enter - 0.1)) == su.BALANCE
-    assert su.next_mode(SPEC, su.SWING_UP, -up - math.radians(enter - 0.1)) == su.BALANCE
-    assert su.next_mode(SPEC, su.SWING_UP, up + math.radians(enter + 0.1)) == su.SWING_UP
-    assert su.next_mode(SPEC, su.SWING_UP, up + math.radians(25)) == su.SWING_UP
-    assert su.next_mode(SPEC, su.BALANCE, up + math.radians(25)) == su.BALANCE
-    assert su.next_mode(SPEC, su.BALANCE, up + math.radians(31)) == su.SWING_UP
-    assert su.next_mode(SPEC, su.BALANCE, 3 * up) == su.BALANCE   # not wrapped by the encoder
-    assert [t[:2] for t in su.TRANSITIONS] == [(su.SWING_UP, su.BALANCE), (su.BALANCE, su.SWING_UP)]
-    assert su.next_swing_count(SPEC, su.BALANCE, 17.0) == 0.0
-    assert su.next_swing_count(SPEC, su.SWING_UP, 17.0) == 18.0
-    assert su.next_swing_count(SPEC, su.SWING_UP, SPEC.n_max) == SPEC.n_max
+def test_the_swing_count_saturates_and_the_relaxation_and_growth_follow_it():
+    # the supervisor's modes and their hysteresis are tested in test_supervisor.py
+    enter, leave = math.degrees(SPEC.catch_enter), math.degrees(SPEC.catch_exit)
+    assert 10.0 <= enter < leave <= 30.0  # inside the paper's 20 degree window, then hysteresis
+    assert modes.next_swing_count(SPEC, 17.0) == 18.0
+    assert modes.next_swing_count(SPEC, SPEC.n_max - 1.0) == SPEC.n_max
+    assert modes.next_swing_count(SPEC, SPEC.n_max) == SPEC.n_max
     assert su.relax_factor(SPEC, SPEC.n_relax) == SPEC.r_min
     assert su.relax_factor(SPEC, 0.0) == 1.0
     # the margin's growth: none until n_relax, linear over n_grow, then held
@@ -180,6 +173,19 @@ def test_modes_have_hysteresis_and_the_count_saturates():
     assert su.margin_growth(SPEC, SPEC.n_relax + SPEC.n_grow / 2.0) == 1.0 + SPEC.margin_grow / 2.0
     assert su.margin_growth(SPEC, SPEC.n_max) == su.margin_growth(SPEC, 1e9) == 1.0 + 0.6
     assert SPEC.n_max == SPEC.n_relax + 2000.0  # 2 s at 1 kHz
+
+
+SWING_UP, BALANCE = "swing-up", "balance"
+
+
+def _next_mode(mode, alpha):
+    """The law's proposed windows with hysteresis, without the supervisor's gate and faults."""
+    e = abs(wrap_angle(alpha - math.pi))
+    if mode == SWING_UP and e <= SPEC.catch_enter:
+        return BALANCE
+    if mode == BALANCE and e > SPEC.catch_exit:
+        return SWING_UP
+    return mode
 
 
 class _Combined:
@@ -197,28 +203,28 @@ class _Combined:
     def reset(self):
         self.prev = None
         self.td = self.ad = 0.0
-        self.mode, self.n, self.status, self.k, self.catch_k = su.SWING_UP, 0.0, 0, 0, -1
+        self.mode, self.n, self.status, self.k, self.catch_k = SWING_UP, 0.0, 0, 0, -1
 
     def step(self, theta, alpha, theta_ref):
         if self.prev is not None:
             self.td = self.a * self.td + self.b * (theta - self.prev[0])
             self.ad = self.a * self.ad + self.b * (alpha - self.prev[1])
         self.prev = (theta, alpha)
-        mode = su.next_mode(SPEC, self.mode, alpha)
-        if mode != self.mode and mode == su.SWING_UP:
+        mode = _next_mode(self.mode, alpha)
+        if mode != self.mode and mode == SWING_UP:
             self.n = 0.0
         self.mode = mode
         self.k += 1
-        if mode == su.BALANCE:
+        if mode == BALANCE:
             if self.catch_k < 0:
                 self.catch_k = self.k - 1
             K = self.K
-            u = -(K[0] * (theta - theta_ref) + K[1] * su.wrap_angle(alpha - su.PI)
+            u = -(K[0] * (theta - theta_ref) + K[1] * wrap_angle(alpha - math.pi)
                   + K[2] * self.td + K[3] * self.ad)
             self.status = 1
             return max(-self.V_max, min(self.V_max, u))
         u = su.swingup_voltage(SPEC, theta, alpha, self.td, self.ad, self.n)
-        self.n = su.next_swing_count(SPEC, mode, self.n)
+        self.n = modes.next_swing_count(SPEC, self.n)
         self.status = 16
         return u
 
@@ -243,8 +249,8 @@ def test_closed_loop_from_hanging_catches_and_balances(damping):
     # the paper's damping, the heaviest of the study, is caught after 4.0 s (median of 50
     # noise seeds), once the centring has relaxed; Quanser's in under 1 s
     assert 0 <= ctrl.catch_k <= 5000, "reached the catch window within 5 s"
-    assert ctrl.mode == su.BALANCE
-    assert abs(su.wrap_angle(res.x[-1, 1] - math.pi)) < math.radians(3.0)
+    assert ctrl.mode == BALANCE
+    assert abs(wrap_angle(res.x[-1, 1] - math.pi)) < math.radians(3.0)
     assert np.max(np.abs(res.x[:, 0])) < su.ARM_LIMIT
     swing = (res.flags & 16) != 0
     assert np.max(np.abs(res.u[swing])) <= SPEC.V_max

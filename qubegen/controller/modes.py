@@ -107,3 +107,6 @@ def check_law(sw):
                 f"swingup.{item.name}: expected a finite float, got {value!r}")
     if not sw.n_grow > 0.0:  # the margin's growth divides by it
         raise ParameterError(f"swingup.n_grow: expected a number > 0, got {sw.n_grow!r}")
+    if not sw.n_max >= sw.n_relax + sw.n_grow:  # else the count stops before the growth ends
+        raise ParameterError(f"swingup.n_max: expected at least n_relax + n_grow = "
+                             f"{sw.n_relax + sw.n_grow!r}, got {sw.n_max!r}")

@@ -149,6 +149,10 @@ class ControllerSpec:
                 raise ParameterError(f"supervisor: expected a SupervisorSpec or None, got "
                                      f"{type(self.supervisor).__name__}")
             self.supervisor.check_sample_time(self.Ts, self.window)
+            if not math.isfinite(catch_voltage(self)):
+                raise ParameterError(
+                    f"supervisor.catch_overdrive: expected catch_overdrive V_max (QUBE_CATCH_V) "
+                    f"finite, got {self.supervisor.catch_overdrive!r} V_max = {self.V_max!r} V")
 
 
 #: Largest sample count of the stall time or the sensor timeout, so that the

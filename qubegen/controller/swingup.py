@@ -104,14 +104,15 @@ variant) with the nominal parameters in the servo; velocities from the
 controller's filters only; the arm starts near ``theta = 0`` (the cable's
 centre at power-up) and the pendulum near hanging.
 
-Modes (:data:`MODES`, :data:`TRANSITIONS`): ``SWING_UP`` drives this law,
-``BALANCE`` the LQR; the filters run in both (no initialisation at the
-catch). The supervisor's arm limit :data:`ARM_LIMIT` is proposed here too.
+The modes (swing-up drives this law, balance the LQR; the filters run in
+both, so nothing is initialised at the catch) are the supervisor's,
+:mod:`qubegen.controller.supervisor`; the law proposes their windows
+(``catch_enter``, ``catch_exit``) and the arm limit :data:`ARM_LIMIT`.
 """
 from dataclasses import dataclass
 import math
 
-from qubegen.controller.reference import PI, clamp, wrap_angle
+from qubegen.controller.reference import clamp
 from qubegen.errors import ParameterError
 from qubegen.model.params import Parameters
 
@@ -124,20 +125,6 @@ SWINGUP_V_MAX = 10.0
 #: the arm into both stops). 2.0 rad keeps 0.3 rad (17 degrees) for the fault
 #: latch to stop an arm moving at 10 rad/s.
 ARM_LIMIT = 2.0
-
-#: Mode numbers (the C uses the same values).
-SWING_UP = 0
-BALANCE = 1
-#: The modes, by number.
-MODES = ("swing-up", "balance")
-#: The state machine as data: (from, to, condition). ``e`` is
-#: ``wrap(alpha - pi)``; the thresholds are fields of :class:`SwingUpSpec`.
-#: Entering swing-up (at init and on a fall) sets the swing-up sample count
-#: ``n`` to 0; every swing-up sample then adds 1 (saturating at ``n_relax``).
-TRANSITIONS = (
-    (SWING_UP, BALANCE, "|e| <= catch_enter"),
-    (BALANCE, SWING_UP, "|e| > catch_exit"),
-)
 
 # Design ratios tuned by a (1+1) evolution strategy on the Monte Carlo batch of
 # benchmarks/bench_swingup.py (600 runs, seed 0) and the three shipped sets from
@@ -361,20 +348,3 @@ def swingup_voltage(spec, theta, alpha, theta_dot, alpha_dot, n, scale=1.0):
                             scale)
     accel = (r - theta_dot) * spec.inv_tau
     return clamp(arm_voltage(spec, alpha, theta_dot, alpha_dot, accel), spec.V_max)
-
-
-def next_mode(spec, mode, alpha):
-    """The mode after this sample's ``alpha`` (:data:`TRANSITIONS`), as an int."""
-    e = abs(wrap_angle(alpha - PI))
-    if mode == SWING_UP and e <= spec.catch_enter:
-        return BALANCE
-    if mode == BALANCE and e > spec.catch_exit:
-        return SWING_UP
-    return mode
-
-
-def next_swing_count(spec, mode, n):
-    """Swing-up samples after this one: 0 in balance, else ``n + 1`` saturating at ``n_max``."""
-    if mode != SWING_UP:
-        return 0.0
-    return n + 1.0 if n < spec.n_max else n

@@ -264,7 +264,7 @@ def test_the_margin_pays_the_damping_loss_of_a_free_swing_to_the_top():
     light = P.replace(Dp=5e-5)
     no_damping = su.swingup_spec(light.replace(Dp=0.0))
     spec = su.swingup_spec(light)
-    loss = 2.0 * (spec.margin_half - no_damping.margin_half) / su._MARGIN
+    loss = 2.0 * (spec.margin_half - no_damping.margin_half) / su.LawRatios().margin
     J, mgl = spec.J, spec.mgl
     a_dot0 = 2.0 * math.sqrt(spec.w0_sq)  # E_up at the bottom
 
@@ -293,3 +293,15 @@ def test_the_pump_scales_with_the_pendulum_and_k_up_with_its_geometry():
     assert sets["long_pendulum"].k_up == 1.0  # 24 cm on the same arm: no pumping near upright
     # a lightly damped set asks for less margin than a heavily damped one
     assert sets["qube_servo3"].margin_half < sets["qube_servo2"].margin_half
+
+
+def test_the_design_ratios_scale_the_constants_and_bad_ones_are_one_line_errors():
+    ratios = su.LawRatios()
+    doubled = su.swingup_spec(P, ratios=dataclasses.replace(ratios, w=2.0 * ratios.w))
+    w0 = math.sqrt(P.mp * P.g * P.Lp / 2.0 / (P.Jp + P.mp * P.Lp ** 2 / 4.0))
+    assert doubled.W == pytest.approx(2.0 * ratios.w * w0, rel=1e-15)
+    assert su.swingup_spec(P).W == pytest.approx(ratios.w * w0, rel=1e-15)
+    with pytest.raises(ParameterError, match=r"^ratios\.band: expected a finite number, got nan$"):
+        su.LawRatios(band=math.nan)
+    with pytest.raises(ParameterError, match=r"^ratios: expected LawRatios or None, got dict$"):
+        su.swingup_spec(P, ratios={"w": 1.0})

@@ -23,7 +23,7 @@ from qubegen.errors import DesignError
 GAIN_DIGITS = 12
 
 
-def supervisor_for(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3, **settings):
+def supervisor_for(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3, ratios=None, **settings):
     """The :class:`SupervisorSpec` of a parameter set: the swing-up law's constants and the defaults.
 
     The catch window, the fall window and the arm limit default to what the
@@ -39,19 +39,21 @@ def supervisor_for(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3, **setting
     omega_f, Ts : float
         The controller's filter cut-off (rad/s) and sample time (s), which
         the law's prediction and relaxation use.
+    ratios : qubegen.controller.modes.LawRatios, optional
+        The law's design ratios (default: the tuned ones).
     **settings
         Other :class:`SupervisorSpec` fields (``arm_limit``, ``stall_time``, ...).
     """
-    law = swingup_spec(params, v_max=v_max, omega_f=omega_f, Ts=Ts)
+    law = swingup_spec(params, v_max=v_max, omega_f=omega_f, Ts=Ts, ratios=ratios)
     settings.setdefault("fall_window", law.catch_exit)
     settings.setdefault("arm_limit", law.arm_limit)
     return SupervisorSpec(swingup=law, swingup_v_max=v_max, **settings)
 
 
-def with_supervisor(spec, params, v_max=SWINGUP_V_MAX, **settings):
+def with_supervisor(spec, params, v_max=SWINGUP_V_MAX, ratios=None, **settings):
     """``spec`` as the whole controller for ``params`` (see :func:`supervisor_for`)."""
     provenance = tuple(pair for pair in spec.provenance if pair[0] != "swing-up law")
-    supervisor = supervisor_for(params, v_max, spec.omega_f, spec.Ts, **settings)
+    supervisor = supervisor_for(params, v_max, spec.omega_f, spec.Ts, ratios, **settings)
     return replace(spec, supervisor=supervisor,
                    provenance=provenance + (("swing-up law", LAW_NAME),))
 

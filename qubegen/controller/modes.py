@@ -10,7 +10,8 @@ linearisation; its module docstring says why). The whole controller
   derived from the parameter set); it enters the controller's spec and
   hash, and every field becomes a ``QUBE_LAW_<NAME>`` macro of the generated
   C, documented by :data:`LAW_FIELD_DOCS`;
-* :func:`swingup_spec` ``(params, v_max, omega_f, Ts)``, the constants;
+* :func:`swingup_spec` ``(params, v_max, omega_f, Ts, ratios)``, the constants
+  (:class:`LawRatios`, the law's design ratios, default the tuned ones);
 * :func:`swingup_voltage` ``(sw, theta, alpha, theta_dot, alpha_dot, n, scale)``,
   the voltage in V (the law caps it at ``sw.V_max``), and
   :func:`next_swing_count`, the law's one piece of state: ``n``, the
@@ -24,12 +25,12 @@ linearisation; its module docstring says why). The whole controller
 from dataclasses import fields
 import math
 
-from qubegen.controller.swingup import SwingUpSpec
+from qubegen.controller.swingup import LawRatios, SwingUpSpec
 from qubegen.controller.swingup import swingup_spec as _law_spec
 from qubegen.controller.swingup import swingup_voltage as _law_voltage
 from qubegen.errors import ParameterError
 
-__all__ = ["LAW_FIELD_DOCS", "LAW_NAME", "SwingUpSpec", "check_law", "next_swing_count",
+__all__ = ["LAW_FIELD_DOCS", "LAW_NAME", "LawRatios", "SwingUpSpec", "check_law", "next_swing_count",
            "swingup_spec", "swingup_voltage"]
 
 #: Which law the controller runs (printed in the generated header).
@@ -80,9 +81,10 @@ LAW_FIELD_DOCS = {
 }
 
 
-def swingup_spec(params, v_max, omega_f, Ts):
-    """The law's constants for a parameter set, a voltage cap (V), the filters' cut-off (rad/s) and Ts (s)."""
-    return _law_spec(params, v_max=v_max, omega_f=omega_f, Ts=Ts)
+def swingup_spec(params, v_max, omega_f, Ts, ratios=None):
+    """The law's constants for a parameter set, a voltage cap (V), the filters' cut-off (rad/s),
+    Ts (s) and the design ratios (a :class:`LawRatios`, None for the tuned ones)."""
+    return _law_spec(params, v_max=v_max, omega_f=omega_f, Ts=Ts, ratios=ratios)
 
 
 def swingup_voltage(sw, theta, alpha, theta_dot, alpha_dot, n, scale=1.0):

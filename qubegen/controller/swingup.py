@@ -109,7 +109,7 @@ both, so nothing is initialised at the catch) are the supervisor's,
 :mod:`qubegen.controller.supervisor`; the law proposes their windows
 (``catch_enter``, ``catch_exit``) and the arm limit :data:`ARM_LIMIT`.
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 import math
 
 from qubegen.controller.reference import clamp
@@ -126,33 +126,45 @@ SWINGUP_V_MAX = 10.0
 #: latch to stop an arm moving at 10 rad/s.
 ARM_LIMIT = 2.0
 
-# Design ratios tuned by a (1+1) evolution strategy on the Monte Carlo batch of
-# benchmarks/bench_swingup.py (600 runs, seed 0) and the three shipped sets from
-# hanging (dimensionless unless stated); swingup_spec turns them into the constants.
-_W_RATIO = 0.808         # W / w0: the pump's arm swing, rad
-_W_MAX_RATIO = 1.874     # W_max / w0
-_B0_RATIO = 0.0131       # B0 / (m_c w0^2): width of the relay's linear zone
-_LEAD_EXTRA = -0.00083   # s, added to the filter lag and the reversal time
-_TAU_OMEGA_F = 0.561     # tau * omega_f: the servo is about twice as fast as the filter
-_MARGIN = 1.158          # margin per unit of the damping loss L = 2 Dp / (J w0)
-_MARGIN_0 = 0.439        # margin beyond the damping loss (the arm's drain, the centrifugal pull)
-_MARGIN_MIN = 0.626      # fraction of the margin on entering swing-up (f = 1)
-_BAND = 0.0295           # the energy gain saturates at E_t -+ band E_up
-_LAMBDA = 1.0            # energy mix: 0 arm frame, 1 momentum
-_DP_WEIGHT = 0.559       # weight of the damping term of B
-_E_KICK = 0.01           # kick below E_kick = 0.01 E_up (a swing of 11 degrees)
-_K_CENTER_W0 = 0.5955    # k_c / w0 (1/s per rad/s)
-_THETA_SOFT = 1.5        # rad, where the braking curve stops the arm
-_K_SOFT_W0 = 0.619       # k_soft / w0: slope of the braking curve, 1/s per rad/s
-_T_RELAX = 3.03          # s, centring relaxed to r_min after this long in swing-up
-_MARGIN_GROW = 0.6       # then the margin grows by this fraction over _T_GROW
-_T_GROW = 2.0            # s (a grid search on light-damping sets: 0.3 is too little)
-_R_MIN = 0.2             # smallest centring factor
-_W_GROW = 0.3            # W grows by this fraction as the centring relaxes
-_K_UP = 0.51             # k_up / (c_s / m_c)^2 (the search's 0.478, raised to give 1 at 24 cm)
-_K_UP_MAX = 1.0          # k_up at most: no pumping at upright
-_CATCH_ENTER = math.radians(17.0)   # inside the paper's 20 degrees: a fast arrival goes on
-_CATCH_EXIT = math.radians(30.0)    # hysteresis: a fall is 10 degrees past it
+@dataclass(frozen=True)
+class LawRatios:
+    """The law's design ratios (dimensionless unless stated); :func:`swingup_spec` scales them.
+
+    Tuned by a (1+1) evolution strategy on the Monte Carlo batch
+    (``benchmarks/tune_swingup.py``) and the three shipped sets from hanging.
+    """
+
+    w: float = 0.808            # W / w0: the pump's arm swing, rad
+    w_max: float = 1.874        # W_max / w0
+    b0: float = 0.0131          # B0 / (m_c w0^2): width of the relay's linear zone
+    lead_extra: float = -0.00083  # s, added to the filter lag and the reversal time
+    tau_omega_f: float = 0.561  # tau * omega_f: the servo is about twice as fast as the filter
+    margin: float = 1.158       # margin per unit of the damping loss L = 2 Dp / (J w0)
+    margin_0: float = 0.439     # margin beyond the damping loss (the arm's drain, the centrifugal pull)
+    margin_min: float = 0.626   # fraction of the margin on entering swing-up (f = 1)
+    band: float = 0.0295        # the energy gain saturates at E_t -+ band E_up
+    lam: float = 1.0            # energy mix: 0 arm frame, 1 momentum
+    dp_weight: float = 0.559    # weight of the damping term of B
+    e_kick: float = 0.01        # kick below E_kick = 0.01 E_up (a swing of 11 degrees)
+    k_center: float = 0.5955    # k_c / w0 (1/s per rad/s)
+    theta_soft: float = 1.5     # rad, where the braking curve stops the arm
+    k_soft: float = 0.619       # k_soft / w0: slope of the braking curve, 1/s per rad/s
+    t_relax: float = 3.03       # s, centring relaxed to r_min after this long in swing-up
+    margin_grow: float = 0.6    # then the margin grows by this fraction over t_grow
+    t_grow: float = 2.0         # s (a grid search on light-damping sets: 0.3 is too little)
+    r_min: float = 0.2          # smallest centring factor
+    w_grow: float = 0.3         # W grows by this fraction as the centring relaxes
+    k_up: float = 0.51          # k_up / (c_s / m_c)^2 (the search's 0.478, raised to give 1 at 24 cm)
+    k_up_max: float = 1.0       # k_up at most: no pumping at upright
+    catch_enter: float = math.radians(17.0)  # inside the paper's 20 degrees: a fast arrival goes on
+    catch_exit: float = math.radians(30.0)   # hysteresis: a fall is 10 degrees past it
+
+    def __post_init__(self):
+        for item in fields(self):
+            value = getattr(self, item.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value):
+                raise ParameterError(f"ratios.{item.name}: expected a finite number, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -208,7 +220,7 @@ class SwingUpSpec:
     k_up: float
 
 
-def swingup_spec(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3):
+def swingup_spec(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3, ratios=None):
     """The :class:`SwingUpSpec` of a parameter set.
 
     Parameters
@@ -222,6 +234,8 @@ def swingup_spec(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3):
         prediction makes up for).
     Ts : float
         Sample time in s (the relaxation counts samples).
+    ratios : LawRatios, optional
+        The design ratios (default: ``LawRatios()``, the tuned ones).
 
     Raises
     ------
@@ -234,39 +248,42 @@ def swingup_spec(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3):
         if isinstance(value, bool) or not isinstance(value, (int, float)) \
                 or not math.isfinite(value) or value <= 0.0:
             raise ParameterError(f"{name}: expected a finite number > 0, got {value!r}")
+    q = LawRatios() if ratios is None else ratios
+    if not isinstance(q, LawRatios):
+        raise ParameterError(f"ratios: expected LawRatios or None, got {type(q).__name__}")
     p = params
     v_max, omega_f, Ts = float(v_max), float(omega_f), float(Ts)
-    J = p.Jp + p.mp * p.Lp ** 2 / 4.0           # pendulum inertia about its pivot
-    mgl = p.mp * p.g * p.Lp / 2.0               # gravity torque at 90 degrees
-    m_c = p.mp * p.Lp * p.Lr / 2.0              # arm-pendulum coupling (M12 / cos alpha)
-    w0_sq = mgl / J                             # hanging frequency^2 with the arm held
-    J_a = p.Jr + p.mp * p.Lr ** 2               # arm inertia with the pendulum at its tip
-    torque_max = p.kt * v_max / p.Rm            # stall torque at v_max
+    J = p.Jp + p.mp * p.Lp ** 2 / 4.0       # pendulum inertia about its pivot
+    mgl = p.mp * p.g * p.Lp / 2.0           # gravity torque at 90 degrees
+    m_c = p.mp * p.Lp * p.Lr / 2.0          # arm-pendulum coupling (M12 / cos alpha)
+    w0_sq = mgl / J                         # hanging frequency^2 with the arm held
+    J_a = p.Jr + p.mp * p.Lr ** 2           # arm inertia with the pendulum at its tip
+    torque_max = p.kt * v_max / p.Rm        # stall torque at v_max
     w0 = math.sqrt(w0_sq)
-    loss = 2.0 * p.Dp / (J * w0)                # damping loss bottom to top, over E_up
-    c_s = p.mp * p.Lp ** 2 / 4.0                # the centrifugal coefficient of the pendulum
-    W = _W_RATIO * w0                           # arm speed amplitude of the pump
-    t_lead = 1.0 / omega_f + W * J_a / torque_max + _LEAD_EXTRA  # filter lag + reversal time
-    n_relax, n_grow = float(math.ceil(_T_RELAX / Ts)), float(math.ceil(_T_GROW / Ts))
+    loss = 2.0 * p.Dp / (J * w0)            # damping loss bottom to top, over E_up
+    c_s = p.mp * p.Lp ** 2 / 4.0            # the centrifugal coefficient of the pendulum
+    W = q.w * w0                            # arm speed amplitude of the pump
+    t_lead = 1.0 / omega_f + W * J_a / torque_max + q.lead_extra  # filter lag + reversal time
+    n_relax, n_grow = float(math.ceil(q.t_relax / Ts)), float(math.ceil(q.t_grow / Ts))
     return SwingUpSpec(
         V_max=v_max, J=J, mgl=mgl, E_up=2.0 * mgl, m_c=m_c, kappa=m_c / J, w0_sq=w0_sq,
-        half_J=0.5 * J, lam=_LAMBDA,
-        E_kick=_E_KICK * 2.0 * mgl,             # below it the relay kicks
-        margin_half=0.5 * (_MARGIN * loss + _MARGIN_0),  # E_t of step 3
-        margin_ramp=1.0 - _MARGIN_MIN,          # the margin starts at _MARGIN_MIN of itself
-        inv_band=1.0 / (_BAND * 2.0 * mgl),     # energy gain slope, 1/J
+        half_J=0.5 * J, lam=q.lam,
+        E_kick=q.e_kick * 2.0 * mgl,        # below it the relay kicks
+        margin_half=0.5 * (q.margin * loss + q.margin_0),  # E_t of step 3
+        margin_ramp=1.0 - q.margin_min,     # the margin starts at q.margin_min of itself
+        inv_band=1.0 / (q.band * 2.0 * mgl),  # energy gain slope, 1/J
         t_lead=t_lead, half_lead_sq=0.5 * t_lead * t_lead,
-        dp_pump=_DP_WEIGHT * p.Dp * (m_c / J),  # Dp' kappa of B
-        inv_B0=1.0 / (_B0_RATIO * m_c * w0_sq),  # relay's linear zone
-        W=W, W_grow=_W_GROW, W_max=_W_MAX_RATIO * w0,
-        k_center=_K_CENTER_W0 * w0,             # 1/s: arm centring rate
-        r_min=_R_MIN, relax_per_sample=Ts / _T_RELAX, n_relax=n_relax, margin_grow=_MARGIN_GROW,
+        dp_pump=q.dp_weight * p.Dp * (m_c / J),  # Dp' kappa of B
+        inv_B0=1.0 / (q.b0 * m_c * w0_sq),  # relay's linear zone
+        W=W, W_grow=q.w_grow, W_max=q.w_max * w0,
+        k_center=q.k_center * w0,           # 1/s: arm centring rate
+        r_min=q.r_min, relax_per_sample=Ts / q.t_relax, n_relax=n_relax, margin_grow=q.margin_grow,
         n_grow=n_grow, n_max=n_relax + n_grow,  # the swing-up count saturates at n_max
-        theta_soft=_THETA_SOFT, k_soft=_K_SOFT_W0 * w0,
-        inv_tau=omega_f / _TAU_OMEGA_F,         # 1/tau of the arm speed servo
+        theta_soft=q.theta_soft, k_soft=q.k_soft * w0,
+        inv_tau=omega_f / q.tau_omega_f,    # 1/tau of the arm speed servo
         J_a=J_a, c_s=c_s, Dr=p.Dr, Dp=p.Dp, Rm_kt=p.Rm / p.kt, km=p.km,
-        catch_enter=_CATCH_ENTER, catch_exit=_CATCH_EXIT, arm_limit=ARM_LIMIT,
-        k_up=min(_K_UP_MAX, _K_UP * (c_s / m_c) ** 2))  # c_s / m_c = Lp / (2 Lr) for a rod
+        catch_enter=q.catch_enter, catch_exit=q.catch_exit, arm_limit=ARM_LIMIT,
+        k_up=min(q.k_up_max, q.k_up * (c_s / m_c) ** 2))  # c_s / m_c = Lp / (2 Lr) for a rod
 
 
 def pendulum_rate(spec, alpha, theta_dot, alpha_dot):

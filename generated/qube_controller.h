@@ -26,7 +26,7 @@
  * Real type: double
  *
  * SHA-256 of the specification (canonical JSON, sorted keys):
- *   02c0aeed17990565bbcad8901d1d743baa52d84eb379c1ae815fccdb3b5b0c73
+ *   789443668557fca54556668d31b7cff783cf8a4d44342a4ef9b7105807455330
  *
  * Supervisor and swing-up (SI units; the law's constants derived from the
  * parameter set above):
@@ -34,7 +34,8 @@
  *   QUBE_SWINGUP_V_MAX = 10.0 V
  *   catch window     = 0.29670597283903605 rad from swing-up (QUBE_WINDOW from init),
  *   QUBE_CATCH_V     = 20.0 V, the largest first LQR command of a catch,
- *   QUBE_MARGIN_CUT  = 0.7, the swing-up margin's factor per refused catch,
+ *   QUBE_MARGIN_CUT  = 0.7, the swing-up margin's factor per refused catch
+ *                      (the pump's speed keeps QUBE_LAW_W_KEEP of W, the rest scaled alike),
  *   fall window      = 0.5235987755982988 rad
  *   QUBE_ARM_LIMIT   = 2.0 rad; the law's soft limit 1.5 rad
  *   catch_rate       = 0.5 rad/s
@@ -125,7 +126,7 @@ extern "C" {
 
 typedef double qube_real_t;
 
-#define QUBE_SPEC_SHA256 "02c0aeed17990565bbcad8901d1d743baa52d84eb379c1ae815fccdb3b5b0c73"
+#define QUBE_SPEC_SHA256 "789443668557fca54556668d31b7cff783cf8a4d44342a4ef9b7105807455330"
 
 /* Sample time, s. */
 #define QUBE_TS (0.001)
@@ -169,9 +170,10 @@ typedef double qube_real_t;
  * excess energy away and brings it round again. */
 #define QUBE_CATCH_V (20.0)
 /* Each refused catch (once per arrival) multiplies the swing-up law's energy
- * margin by QUBE_MARGIN_CUT while the product stays >= QUBE_MARGIN_FLOOR: a
- * pendulum that keeps arriving too fast is brought up with less energy. A
- * catch restores the margin (a later fall swings up afresh). */
+ * margin by QUBE_MARGIN_CUT while the product stays >= QUBE_MARGIN_FLOOR, and
+ * the pump's speed with it, W (QUBE_LAW_W_KEEP + (1 - QUBE_LAW_W_KEEP) scale):
+ * a pendulum that keeps arriving too fast is brought up with less energy and
+ * a slower arm. A catch restores both (a later fall swings up afresh). */
 #define QUBE_MARGIN_CUT (0.7)
 #define QUBE_MARGIN_FLOOR (0.05)
 /* Back to swing-up beyond |wrap(alpha - pi)| > QUBE_FALL_WINDOW, rad. */
@@ -214,6 +216,7 @@ typedef double qube_real_t;
 #define QUBE_LAW_INV_B0 (5085.905262910022) /* 1/B0, width of the relay's linear zone, 1/(N m s) */
 #define QUBE_LAW_W (8.596463387302407) /* arm speed amplitude of the pump, rad/s */
 #define QUBE_LAW_W_GROW (0.3) /* growth of W as the centring relaxes */
+#define QUBE_LAW_W_KEEP (0.3) /* share of W the supervisor's cuts keep: W (W_keep + (1 - W_keep) scale) */
 #define QUBE_LAW_W_MAX (19.937837113619693) /* arm speed reference limit, rad/s */
 #define QUBE_LAW_K_CENTER (6.335636073191316) /* arm centring rate, 1/s */
 #define QUBE_LAW_R_MIN (0.2) /* smallest centring factor */
@@ -274,7 +277,8 @@ typedef struct {
     unsigned bad_count;     /* consecutive bad samples, up to QUBE_SENSOR_SAMPLES */
     qube_real_t swing_count; /* the law's swing-up samples, 0 on entering swing-up,
                               * saturating at QUBE_LAW_N_MAX */
-    qube_real_t margin_scale; /* the law's energy margin factor: 1 at init and at
+    qube_real_t margin_scale; /* the law's energy margin factor (and the pump's
+                               * speed's, past QUBE_LAW_W_KEEP): 1 at init and at
                                * a catch, times QUBE_MARGIN_CUT per refused one */
     unsigned refusing;      /* 1: the last good sample was a refused catch */
 } qube_ctrl_t;

@@ -305,3 +305,13 @@ def test_the_design_ratios_scale_the_constants_and_bad_ones_are_one_line_errors(
         su.LawRatios(band=math.nan)
     with pytest.raises(ParameterError, match=r"^ratios: expected LawRatios or None, got dict$"):
         su.swingup_spec(P, ratios={"w": 1.0})
+
+
+def test_the_cut_slows_the_pump_to_w_keep_plus_its_share_of_the_scale():
+    # hanging at rest (the kick, r = +W) at the arm's centre: r is the pump's speed itself
+    kicked = [su.arm_speed_reference(SPEC, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, scale)
+              for scale in (1.0, 0.7, 0.05)]
+    assert kicked[0] == SPEC.W
+    assert kicked[1] == pytest.approx(SPEC.W * (SPEC.W_keep + 0.7 * (1.0 - SPEC.W_keep)),
+                                      rel=1e-15)
+    assert kicked[2] == pytest.approx(SPEC.W * 0.335, rel=1e-15)  # W_keep = 0.3 at the floor

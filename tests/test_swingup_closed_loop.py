@@ -338,6 +338,32 @@ def test_refused_catches_cut_the_margin_until_the_pendulum_is_caught(build_dir):
     assert controller.fault == FAULT_ARM_LIMIT
 
 
+def test_refused_catches_slow_the_pump_until_the_pendulum_is_caught(build_dir):
+    """The QUBE-Servo 3 set with a pendulum 8 % lighter on a stronger motor (kt +8 %, Rm
+    -5 %): its pump brings the pendulum up with the arm running with it, too fast for the
+    LQR. The refusals cut the margin and slow the pump (W_keep), and it is caught within
+    2 s and balanced. With the pump's speed uncut (W_keep = 1), it is never caught."""
+    params = load_parameters("qube_servo3")
+    lin = linear_model(params, "quanser")
+    spec = spec_from_design(design(lin.A, lin.B, "lqr"), params, "quanser")
+    plant = plant_for(params.replace(mp=params.mp * 0.92, kt=params.kt * 1.08,
+                                     Rm=params.Rm * 0.95), "quanser")
+    controller = ReferenceController(spec)
+    result = simulate(plant, controller, FROM_HANGING)
+    assert controller.fault == 0 and catch_time(result) < 2.0
+    assert deviation_deg(result.x[-1, 1]) < 3.0
+    in_window = np.array([deviation_deg(a) for a in result.y[:, 1]]) \
+        <= math.degrees(spec.supervisor.catch_window)
+    assert np.any(in_window & ((result.flags & FLAG_SWINGING) != 0)), "an arrival was refused"
+    c_run = simulate(plant, CController(spec, "double", build_dir), FROM_HANGING)
+    np.testing.assert_array_equal(c_run.u, result.u)
+    np.testing.assert_array_equal(c_run.flags, result.flags)
+    law = spec.supervisor.swingup
+    uncut = dataclasses.replace(spec, supervisor=dataclasses.replace(
+        spec.supervisor, swingup=dataclasses.replace(law, W_keep=1.0)))
+    assert catch_time(simulate(plant, ReferenceController(uncut), FROM_HANGING)) is None
+
+
 def test_float_build_is_bounded_on_the_same_inputs(reference_run, build_dir):
     result, _ = reference_run
     y = result.y.astype(np.float32).astype(float)

@@ -57,6 +57,7 @@ LAW_FIELD_DOCS = {
     "inv_B0": "1/B0, width of the relay's linear zone, 1/(N m s)",
     "W": "arm speed amplitude of the pump, rad/s",
     "W_grow": "growth of W as the centring relaxes",
+    "W_keep": "share of W the supervisor's cuts keep: W (W_keep + (1 - W_keep) scale)",
     "W_max": "arm speed reference limit, rad/s",
     "k_center": "arm centring rate, 1/s",
     "r_min": "smallest centring factor",

@@ -59,6 +59,14 @@ step per sample:
    (seeds 0-5). A cut of 0.5 costs Quanser's damping up to 0.5 % and brings
    faults, 0.85 costs the QUBE-Servo 3 1-1.5 %; a floor of 0.1 costs it
    0.7 %.
+   The same scale slows the pump, ``W (W_keep + (1 - W_keep) scale)``
+   (``W_keep`` = 0.3): of those failures most were never caught, refused 9
+   to 13 times, arriving with the arm running with the pendulum at 8-9
+   rad/s (the LQR's ``K[2]`` and ``K[3]`` then add up), which a smaller
+   margin alone does not change. The QUBE-Servo 3 set +-10 % then succeeds
+   in 99.6-100.0 % (seeds 0-3, 0-3 faults, median catch 2.0 s -> 1.6 s),
+   every other distribution the same to +-0.2 %; ``W_keep`` 0.2 to 0.4
+   alike, 0 costs the QUBE-Servo 3 2 %, 0.75 keeps the old figures.
    From ``BALANCING``, only ``|wrap(alpha - pi)| > fall_window``
    goes back to ``SWINGING`` (hysteresis). A catch from ``SWINGING`` sets the
    arm offset to ``theta - theta_ref``, so the arm reference starts where

@@ -51,6 +51,9 @@ The law (one sample; ``J = Jp + mp Lp^2 / 4``, ``mgl = mp g Lp / 2``,
    relaxes the centring with the samples ``n`` in swing-up (a stalled pump
    gets more arm travel), and ``W`` grows by ``W_grow (1 - f)``. ``W`` and
    ``W_max`` are multiples of ``w0`` (the arm's swing is ``W / w0`` rad).
+   The supervisor's ``scale`` (its cut after refused catches) multiplies
+   the margin and, beyond ``W_keep``, the pump's speed: ``W (W_keep + (1 -
+   W_keep) scale)``.
 5. Arm speed servo through the model: ``a = (r - theta_dot) / tau`` and the
    collocated partial feedback linearisation of the arm (Spong 1995) solves
    the arm row of ``M q'' = f`` for the torque that gives ``theta'' = a``,
@@ -86,8 +89,15 @@ the catch at 17 degrees. Its third: the margin's growth ``margin_grow``
 up 80.3 % of ``--damping quanser``, seeds 0, 1, 81.2 %; now 99.7 %, 99.8 %;
 every other set and range the same or better), and the supervisor's catch
 gate with its cut of the margin (``scale``, see
-:mod:`qubegen.controller.supervisor`). Tried and dropped: the arm speed to 0 near upright once the energy
-suffices; a larger ``W``, a stiffer or growing braking curve, another lead.
+:mod:`qubegen.controller.supervisor`). Its fourth: the cut slows the pump
+too (``W_keep``). Tried and dropped: the arm speed to 0 near upright once
+the energy suffices; a larger ``W``, a stiffer or growing braking curve,
+another lead; an energy mix ``lam`` lower at the top (the QUBE-Servo 3
++-10 % 99.5-99.9 %, but the QUBE-Servo 2's range 94.8-96.7 % and the
+light set 84.8-98.5 %: the sets want different mixes); a second
+evolution-strategy round on seed 0 (``benchmarks/tune_swingup.py``:
+training score 291 -> 270, held-out seeds 1-3 861 -> 884, the draw's
+noise).
 
 Result (the whole controller), 1,000 runs each, noise and quantization,
 10 s, seeds 0 to 5: 97.4, 97.2, 97.4, 97.5, 98.1, 97.8 % success, catch
@@ -95,8 +105,8 @@ median 0.81 s, no fault. Every failure (26 of seed 0) is a pendulum never
 caught, with ``Dp >= 4.4e-4`` and a weaker motor, the pump's limit cycle
 short of the window at 10 V nearly all the time (11 V: 99.3 %).
 The shipped sets, 50 noise seeds: all caught and balanced, catch median
-``qube_servo2`` 3.6 s, ``qube_servo3`` 3.0 s, ``long_pendulum`` 4.1 s; the
-QUBE-Servo 3 set +-10 %: 98.6-99.4 %. The paper's damping on every run:
+``qube_servo2`` 3.6 s, ``qube_servo3`` 2.4 s, ``long_pendulum`` 4.1 s; the
+QUBE-Servo 3 set +-10 %: 99.6-100.0 %. The paper's damping on every run:
 51.9 %; Quanser's: 100.0 %.
 
 Assumptions: the model of :mod:`qubegen.model.nonlinear` (``quanser``
@@ -154,6 +164,7 @@ class LawRatios:
     t_grow: float = 2.0         # s (a grid search on light-damping sets: 0.3 is too little)
     r_min: float = 0.2          # smallest centring factor
     w_grow: float = 0.3         # W grows by this fraction as the centring relaxes
+    w_keep: float = 0.3         # the pump's speed keeps this much of W as refused catches cut the margin
     k_up: float = 0.51          # k_up / (c_s / m_c)^2 (the search's 0.478, raised to give 1 at 24 cm)
     k_up_max: float = 1.0       # k_up at most: no pumping at upright
     catch_enter: float = math.radians(17.0)  # inside the paper's 20 degrees: a fast arrival goes on
@@ -198,6 +209,7 @@ class SwingUpSpec:
     inv_B0: float
     W: float
     W_grow: float
+    W_keep: float
     W_max: float
     k_center: float
     r_min: float
@@ -275,7 +287,7 @@ def swingup_spec(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3, ratios=None
         t_lead=t_lead, half_lead_sq=0.5 * t_lead * t_lead,
         dp_pump=q.dp_weight * p.Dp * (m_c / J),  # Dp' kappa of B
         inv_B0=1.0 / (q.b0 * m_c * w0_sq),  # relay's linear zone
-        W=W, W_grow=q.w_grow, W_max=q.w_max * w0,
+        W=W, W_grow=q.w_grow, W_keep=q.w_keep, W_max=q.w_max * w0,
         k_center=q.k_center * w0,           # 1/s: arm centring rate
         r_min=q.r_min, relax_per_sample=Ts / q.t_relax, n_relax=n_relax, margin_grow=q.margin_grow,
         n_grow=n_grow, n_max=n_relax + n_grow,  # the swing-up count saturates at n_max
@@ -327,7 +339,7 @@ def arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f, growth=1.0,
     w = pendulum_rate(spec, alpha, theta_dot, alpha_dot)
     E = swing_energy(spec, alpha, alpha_dot, w)
     B = pump_sensitivity(spec, alpha, alpha_dot, w)
-    W = spec.W * (1.0 + spec.W_grow * (1.0 - f))
+    W = spec.W * (1.0 + spec.W_grow * (1.0 - f)) * (spec.W_keep + (1.0 - spec.W_keep) * scale)
     if E < spec.E_kick:
         r = math.copysign(W, B)
     else:

@@ -1,16 +1,23 @@
 """Tune the swing-up law's design ratios over several distributions of pendulums.
 
-A (1+1) evolution strategy (log-normal steps on one to four ratios at a
-time, the step size adapted by the one-fifth rule) over
-:class:`qubegen.controller.swingup.LawRatios` and the supervisor's
-``catch_overdrive`` and ``margin_cut``. A candidate's score is the failures
-and faults per 1,000 runs, summed over :data:`SUITE`, each distribution with
-its own derived controller in the C batch (the same noise and draws for
-every candidate, so the comparison is exact), plus a large penalty for a
-shipped set that is not caught and balanced on each of 8 noise seeds.
+A (1+1) evolution strategy over :class:`qubegen.controller.swingup.LawRatios`
+and the supervisor's ``catch_overdrive`` and ``margin_cut``: log-normal
+steps on one to four of them at a time, the step size times 1.5 on an
+improvement and 0.96 on a rejection (it settles near a 9 % success rate,
+below the one-fifth rule's, for a landscape of plateaus), ties accepted.
 
-``--check`` scores the given ratios on held-out seeds instead (the tuner
-sees seed 0 only). Run from the repository root, it takes minutes::
+A candidate's score, lower is better: per 1,000 runs of each distribution
+of :data:`SUITE` (each with its own derived controller in the C batch, the
+same draws and noise for every candidate, so the comparison is exact), 1
+per failed run and 2 more per run with a latched fault, times the
+distribution's weight (0.5 for the 24 cm pendulum, whose failures are the
+paper's damping limit, else 1); plus 50 per shipped set and noise seed (8
+per draw seed) not caught and balanced.
+
+``--check`` scores the given ratios on other seeds instead (the tuner sees
+draw seed 0 and shipped noise seeds 100-107 only; draw seed ``s`` uses
+shipped noise seeds ``100 + 8 s`` to ``107 + 8 s``). Run from the
+repository root, it takes minutes::
 
     python benchmarks/tune_swingup.py --minutes 60 --seed 1 > tune.jsonl
     python benchmarks/tune_swingup.py --check --ratios '{"w": 0.8}' --seeds 1 2 3
@@ -32,10 +39,12 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_swingup import parameter_sets  # noqa: E402  (a sibling script)
 
-from qubegen.controller.from_design import balance_only, spec_from_design, with_supervisor  # noqa: E402
+from qubegen.controller.from_design import (  # noqa: E402
+    balance_only, spec_from_design, with_supervisor)
 from qubegen.controller.spec import SupervisorSpec  # noqa: E402
 from qubegen.controller.swingup import LawRatios  # noqa: E402
 from qubegen.design.gain import design  # noqa: E402
+from qubegen.errors import ParameterError  # noqa: E402
 from qubegen.model.linear import linear_model  # noqa: E402
 from qubegen.model.params import PARAMETER_NAMES, load_parameters  # noqa: E402
 from qubegen.sim import sil  # noqa: E402
@@ -49,9 +58,11 @@ ADDITIVE = {"lead_extra": 0.05, "catch_enter": math.radians(25.0)}
 #: Bounds a step may not leave.
 BOUNDS = {"catch_overdrive": (1.0, 2.0), "margin_cut": (0.3, 0.95), "r_min": (0.02, 0.9),
           "margin_min": (0.1, 1.0), "catch_enter": (math.radians(10.0), math.radians(20.0)),
-          "k_up": (0.0, 2.0), "w_grow": (0.0, 1.5), "margin_grow": (0.0, 2.0)}
+          "k_up": (0.0, 2.0), "w_grow": (0.0, 1.5), "margin_grow": (0.0, 2.0),
+          "w_keep": (0.0, 1.0)}
 #: Ratios the tuner leaves alone: the kick's threshold, the energy mix, the
-#: braking curve's end (the arm limit's design), the caps and the fall window.
+#: braking curve's end (the arm limit's design), the cap of k_up, the fall
+#: window and the time of the margin's growth (a grid search's).
 FIXED = ("e_kick", "lam", "theta_soft", "k_up_max", "catch_exit", "t_grow")
 
 
@@ -93,23 +104,25 @@ def run_batch(spec, sets, seed):
     return swingup_statistics(batch, spec.supervisor.arm_limit)
 
 
-def evaluate(ratios, supervisor, seeds=(0,)):
-    """(score, figures) of a candidate; lower is better."""
+def evaluate(ratios, supervisor, seeds=(0,), runs=None):
+    """(score, figures) of a candidate on draw ``seeds``; ``runs`` overrides the suite's."""
     score, figures = 0.0, {}
-    for label, make_params, make_base, damping, runs, weight in SUITE:
+    for label, make_params, make_base, damping, suite_runs, weight in SUITE:
         spec = whole_spec(make_params(), ratios, supervisor)
         for seed in seeds:
-            s = run_batch(spec, draws(make_base(), runs, seed, damping), seed)
+            s = run_batch(spec, draws(make_base(), runs or suite_runs, seed, damping), seed)
             failures = s["runs"] - s["successes"]
+            median = s["catch_median"]  # nan without a catch, which JSON has no word for
             figures[f"{label}/{seed}"] = (round(100.0 * s["success_rate"], 2), s["faults"],
-                                          round(s["catch_median"], 3))
+                                          round(median, 3) if math.isfinite(median) else None)
             score += weight * 1000.0 * (failures + 2 * s["faults"]) / s["runs"]
     missed = 0
     for name in SHIPPED:
         params = load_parameters(name)
         spec = whole_spec(params, ratios, supervisor)
         nominal = np.array([[getattr(params, n) for n in PARAMETER_NAMES]])
-        missed += sum(run_batch(spec, nominal, 100 + seed)["successes"] == 0 for seed in range(8))
+        missed += sum(run_batch(spec, nominal, 100 + 8 * seed + k)["successes"] == 0
+                      for seed in seeds for k in range(8))
     figures["shipped missed"] = missed
     return score + 50.0 * missed, figures
 
@@ -133,16 +146,32 @@ def split(x):
     return LawRatios(**{k: v for k, v in x.items() if k not in SUPERVISOR_FIELDS}), supervisor
 
 
-def start_point(overrides):
-    """The shipped ratios and supervisor defaults, with ``overrides`` (a dict) applied."""
+def start_point(text):
+    """The shipped ratios and supervisor defaults, with the JSON object ``text`` applied."""
+    try:
+        overrides = json.loads(text)
+    except json.JSONDecodeError as error:
+        fail(f"expected a JSON object, got {text!r} ({error.msg})")
+    if not isinstance(overrides, dict):
+        fail(f"expected a JSON object, got {text!r}")
     x = {f.name: getattr(LawRatios(), f.name) for f in dataclasses.fields(LawRatios)
          if f.name not in FIXED}
     x.update({k: getattr(SupervisorSpec, k) for k in SUPERVISOR_FIELDS})
     unknown = sorted(set(overrides) - set(x) - set(FIXED))
     if unknown:
-        raise SystemExit(f"tune_swingup: --ratios: unknown fields {unknown}")
+        fail(f"unknown fields {unknown}")
     x.update(overrides)
+    try:
+        split(x)
+    except (ParameterError, TypeError) as error:
+        fail(str(error))
     return x
+
+
+def fail(message):
+    """One line on stderr and exit status 2: a bad ``--ratios``."""
+    print(f"tune_swingup: --ratios: {message}", file=sys.stderr)
+    raise SystemExit(2)
 
 
 def tune(x, minutes, rng):
@@ -162,7 +191,7 @@ def tune(x, minutes, rng):
             free, best = y, score
         print(json.dumps({"candidate": n, "score": score, "accepted": accepted,
                           "figures": figures, "x": y}), flush=True)
-    print(json.dumps({"best": best, "x": free}), flush=True)
+    print(json.dumps({"best": best, "x": {**free, **fixed}}), flush=True)
 
 
 def main():
@@ -175,10 +204,12 @@ def main():
     parser.add_argument("--check", action="store_true", help="score --ratios on --seeds")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3],
                         help="held-out seeds of --check (default: 1 2 3)")
+    parser.add_argument("--runs", type=int, default=None,
+                        help="runs per distribution of --check (default: the suite's)")
     args = parser.parse_args()
-    x = start_point(json.loads(args.ratios))
+    x = start_point(args.ratios)
     if args.check:
-        score, figures = evaluate(*split(x), seeds=tuple(args.seeds))
+        score, figures = evaluate(*split(x), seeds=tuple(args.seeds), runs=args.runs)
         print(json.dumps({"score": score, "figures": figures, "x": x}))
     else:
         tune(x, args.minutes, random.Random(args.seed))

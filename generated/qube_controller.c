@@ -157,8 +157,8 @@ static unsigned next_mode(const qube_ctrl_t *c, qube_real_t abs_e_alpha, qube_re
 
 /* The catch gate on this sample's mode: a catch from swinging whose first
  * command u exceeds QUBE_CATCH_V stays SWINGING (offset 0) and, once per
- * arrival, cuts the law's margin (and its pump's speed) by QUBE_MARGIN_CUT to
- * QUBE_MARGIN_FLOOR; a catch taken restores the margin. */
+ * arrival, cuts the law's margin by QUBE_MARGIN_CUT to QUBE_MARGIN_FLOOR (and
+ * the pump's speed beyond QUBE_LAW_W_KEEP alike); a catch taken restores them. */
 static unsigned gate_catch(qube_ctrl_t *c, unsigned mode, qube_real_t u, qube_real_t *offset)
 {
     int catch_now = c->mode == QUBE_MODE_SWINGING && mode == QUBE_MODE_BALANCING;
@@ -220,7 +220,8 @@ static qube_real_t clamp(qube_real_t x, qube_real_t limit)
  * centring, within the braking curve of the soft arm limit; then
  * the arm speed servo through the arm row of the model (collocated partial
  * feedback linearisation). n: the swing-up samples so far; scale: the
- * supervisor's factor on the energy margin. */
+ * supervisor's factor on the energy margin and on the pump's speed beyond
+ * QUBE_LAW_W_KEEP. */
 static qube_real_t swingup_voltage(qube_real_t theta, qube_real_t alpha, qube_real_t theta_dot,
                                    qube_real_t alpha_dot, qube_real_t n, qube_real_t scale)
 {
@@ -256,8 +257,9 @@ static qube_real_t swingup_voltage(qube_real_t theta, qube_real_t alpha, qube_re
     c_p = cos(a_p);
     b = QUBE_LAW_DP_PUMP * c_p * w_p
         - QUBE_LAW_M_C * sin(a_p) * (QUBE_LAW_W0_SQ * c_p + w_p * w_p);
+    /* the supervisor's cuts slow the pump */
     speed = QUBE_LAW_W * (1.0 + QUBE_LAW_W_GROW * (1.0 - f))
-            * (QUBE_LAW_W_KEEP + (1.0 - QUBE_LAW_W_KEEP) * scale); /* the cuts slow the pump */
+            * (QUBE_LAW_W_KEEP + (1.0 - QUBE_LAW_W_KEEP) * scale);
     if (e < QUBE_LAW_E_KICK) {
         r = copysign(speed, b); /* the kick from rest: at rest b = +0, r = +W */
     } else {

@@ -106,7 +106,10 @@ def test_the_law_enters_the_hash():
                      f"{SUP.swingup.n_relax + SUP.swingup.n_grow!r}, got {SUP.swingup.n_relax!r}")
      + "$"),
     ({"catch_overdrive": 1e308}, r"^supervisor\.catch_overdrive: expected catch_overdrive V_max "
-                                 r"\(QUBE_CATCH_V\) finite, got 1e\+308"),
+                                 r"\(QUBE_CATCH_V\) finite, got catch_overdrive = 1e\+308 with "
+                                 r"V_max = 15\.0 V$"),
+    ({"swingup": replace(SUP.swingup, W_keep=-1.0)},
+     r"^swingup\.W_keep: expected a number in \[0, 1\], got -1\.0$"),
 ])
 def test_bad_supervisor_fields_are_one_line_errors(change, message):
     with pytest.raises(ParameterError, match=message) as error:
@@ -449,3 +452,11 @@ def test_supervisor_for_other_parameter_sets():
     for name in ("paper", "qube_servo3", "long_pendulum"):
         sup = supervisor_for(load_parameters(name))
         assert isinstance(sup, SupervisorSpec) and sup.arm_limit == 2.0
+
+
+def test_a_catch_step_that_overflows_is_refused_in_the_spec():
+    # catch_rate Ts is QUBE_CATCH_STEP of the C: refused here, not at render
+    with pytest.raises(ParameterError, match=r"^supervisor\.catch_rate: expected catch_rate Ts "
+                                             r"finite, got catch_rate = 1e\+308 rad/s with "
+                                             r"Ts = 2\.0 s$"):
+        replace(WHOLE, Ts=2.0, supervisor=replace(SUP, catch_rate=1e308, sensor_timeout=2.0))

@@ -15,6 +15,8 @@ import pytest
 
 from qubegen.controller import modes
 from qubegen.controller import swingup as su
+from qubegen.controller.from_design import (balance_only, spec_from_design, supervisor_for,
+                                            with_supervisor)
 from qubegen.controller.reference import wrap_angle
 from qubegen.design.gain import PAPER_Q_DIAGONAL, PAPER_R, design
 from qubegen.errors import ParameterError
@@ -162,7 +164,7 @@ def test_pump_is_slowed_above_horizontal_by_k_up():
 def test_the_swing_count_saturates_and_the_relaxation_and_growth_follow_it():
     # the supervisor's modes and their hysteresis are tested in test_supervisor.py
     enter, leave = math.degrees(SPEC.catch_enter), math.degrees(SPEC.catch_exit)
-    assert 10.0 <= enter < leave <= 30.0  # inside the paper's 20 degree window, then hysteresis
+    assert 10.0 <= enter <= 20.0 < leave <= 30.0  # inside the paper's 20 degrees, hysteresis
     assert modes.next_swing_count(SPEC, 17.0) == 18.0
     assert modes.next_swing_count(SPEC, SPEC.n_max - 1.0) == SPEC.n_max
     assert modes.next_swing_count(SPEC, SPEC.n_max) == SPEC.n_max
@@ -303,6 +305,18 @@ def test_the_design_ratios_scale_the_constants_and_bad_ones_are_one_line_errors(
     assert su.swingup_spec(P).W == pytest.approx(ratios.w * w0, rel=1e-15)
     with pytest.raises(ParameterError, match=r"^ratios\.band: expected a finite number, got nan$"):
         su.LawRatios(band=math.nan)
+    with pytest.raises(ParameterError, match=r"^ratios\.t_relax: expected a number > 0, got 0\.0$"):
+        su.LawRatios(t_relax=0)
+    with pytest.raises(ParameterError, match=r"^ratios\.w_keep: expected a number in \[0, 1\]"):
+        su.LawRatios(w_keep=1.5)
+    # integers are numbers: converted, so the derived spec is all floats
+    assert su.swingup_spec(P, ratios=su.LawRatios(w_keep=1, lam=1)).W_keep == 1.0
+    # and the ratios reach the whole controller's spec
+    keep = su.LawRatios(w_keep=0.5)
+    assert supervisor_for(P, ratios=keep).swingup.W_keep == 0.5
+    lin = linear_model(P, "quanser", "upright")
+    whole = spec_from_design(design(lin.A, lin.B, "lqr"), P, "quanser")
+    assert with_supervisor(balance_only(whole), P, ratios=keep).supervisor.swingup.W_keep == 0.5
     with pytest.raises(ParameterError, match=r"^ratios: expected LawRatios or None, got dict$"):
         su.swingup_spec(P, ratios={"w": 1.0})
 
@@ -315,3 +329,16 @@ def test_the_cut_slows_the_pump_to_w_keep_plus_its_share_of_the_scale():
     assert kicked[1] == pytest.approx(SPEC.W * (SPEC.W_keep + 0.7 * (1.0 - SPEC.W_keep)),
                                       rel=1e-15)
     assert kicked[2] == pytest.approx(SPEC.W * 0.335, rel=1e-15)  # W_keep = 0.3 at the floor
+
+
+def test_the_cut_slows_the_pump_in_its_energy_branch_too():
+    # rising at 60 degrees, far below the target energy and with |B| far beyond B0: the
+    # energy gain and the relay both saturate, so r is the pump's speed (no centring at 0)
+    alpha, alpha_dot = math.radians(60.0), 3.0
+    w = su.pendulum_rate(SPEC, alpha, 0.0, alpha_dot)
+    assert su.swing_energy(SPEC, alpha, alpha_dot, w) < 0.5 * SPEC.E_up
+    assert abs(su.pump_sensitivity(SPEC, alpha, alpha_dot, w) * SPEC.inv_B0) > 1.0
+    full, floor = (su.arm_speed_reference(SPEC, 0.0, alpha, 0.0, alpha_dot, 1.0, 1.0, scale)
+                   for scale in (1.0, 0.05))
+    assert abs(full) == SPEC.W
+    assert floor == pytest.approx(full * 0.335, rel=1e-15)  # W_keep + (1 - W_keep) 0.05

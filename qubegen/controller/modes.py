@@ -30,8 +30,8 @@ from qubegen.controller.swingup import swingup_spec as _law_spec
 from qubegen.controller.swingup import swingup_voltage as _law_voltage
 from qubegen.errors import ParameterError
 
-__all__ = ["LAW_FIELD_DOCS", "LAW_NAME", "LawRatios", "SwingUpSpec", "check_law", "next_swing_count",
-           "swingup_spec", "swingup_voltage"]
+__all__ = ["LAW_FIELD_DOCS", "LAW_NAME", "LawRatios", "SwingUpSpec", "check_law",
+           "next_swing_count", "swingup_spec", "swingup_voltage"]
 
 #: Which law the controller runs (printed in the generated header).
 LAW_NAME = ("qubegen.controller.swingup: arm-speed energy pumping on a predicted state, "
@@ -90,7 +90,8 @@ def swingup_spec(params, v_max, omega_f, Ts, ratios=None):
 
 def swingup_voltage(sw, theta, alpha, theta_dot, alpha_dot, n, scale=1.0):
     """The law's voltage (V, within ``+-sw.V_max``) after ``n`` swing-up samples, its energy
-    margin times ``scale`` (the supervisor's cut after refused catches)."""
+    margin and the pump's speed beyond ``sw.W_keep`` times ``scale`` (the supervisor's cut
+    after refused catches)."""
     return _law_voltage(sw, theta, alpha, theta_dot, alpha_dot, n, scale)
 
 
@@ -110,6 +111,8 @@ def check_law(sw):
                 f"swingup.{item.name}: expected a finite float, got {value!r}")
     if not sw.n_grow > 0.0:  # the margin's growth divides by it
         raise ParameterError(f"swingup.n_grow: expected a number > 0, got {sw.n_grow!r}")
+    if not 0.0 <= sw.W_keep <= 1.0:  # outside, a cut would reverse or speed up the pump
+        raise ParameterError(f"swingup.W_keep: expected a number in [0, 1], got {sw.W_keep!r}")
     if not sw.n_max >= sw.n_relax + sw.n_grow:  # else the count stops before the growth ends
         raise ParameterError(f"swingup.n_max: expected at least n_relax + n_grow = "
                              f"{sw.n_relax + sw.n_grow!r}, got {sw.n_max!r}")

@@ -152,7 +152,12 @@ class ControllerSpec:
             if not math.isfinite(catch_voltage(self)):
                 raise ParameterError(
                     f"supervisor.catch_overdrive: expected catch_overdrive V_max (QUBE_CATCH_V) "
-                    f"finite, got {self.supervisor.catch_overdrive!r} V_max = {self.V_max!r} V")
+                    f"finite, got catch_overdrive = {self.supervisor.catch_overdrive!r} with "
+                    f"V_max = {self.V_max!r} V")
+            if not math.isfinite(self.supervisor.catch_rate * self.Ts):  # QUBE_CATCH_STEP
+                raise ParameterError(
+                    f"supervisor.catch_rate: expected catch_rate Ts finite, got catch_rate = "
+                    f"{self.supervisor.catch_rate!r} rad/s with Ts = {self.Ts!r} s")
 
 
 #: Largest sample count of the stall time or the sensor timeout, so that the
@@ -196,7 +201,8 @@ class SupervisorSpec:
         at least ``margin_floor``, and a catch restores it (``QUBE_MARGIN_CUT``,
         ``QUBE_MARGIN_FLOOR``, both in ``(0, 1]``; defaults 0.7 and 0.05, at
         most 8 cuts; ``margin_cut`` 1 never cuts): a pendulum that keeps
-        arriving too fast is brought up with less.
+        arriving too fast is brought up with less energy and a slower pump
+        (the same factor on the law's arm speed beyond its ``W_keep``).
     fall_window : float
         Hysteresis: balancing goes back to swing-up when
         ``|wrap(alpha - pi)| > fall_window``, at least the catch window.

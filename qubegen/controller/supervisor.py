@@ -43,9 +43,9 @@ step per sample:
    0-2, 72.3-73.4 % with 266-277 arm-limit faults -> 92.7-93.2 % with 9-12.
    Its price: the nominal QUBE-Servo 3, whose first arrival asks 36 V and
    is held, is refused and caught later (median catch 0.72 s -> 3.56 s, 50
-   of 50 balanced either way; with the margin's cut below, 3.0 s). 15 V
-   refuses too much (the QUBE-Servo 2's range 94.8-96.6 %), 25 V too
-   little for the QUBE-Servo 3 (88.8-90.8 %).
+   of 50 balanced either way; with the margin's cut below, 3.0 s, and with
+   the pump slowed too, 2.4 s). 15 V refuses too much (the QUBE-Servo 2's
+   range 94.8-96.6 %), 25 V too little for the QUBE-Servo 3 (88.8-90.8 %).
    A pendulum that arrives too fast keeps doing so when its law's energy
    margin is too large for it (the QUBE-Servo 3's 63 never-caught failures
    of seed 0 were refused 13 to 18 times each), so each refused arrival

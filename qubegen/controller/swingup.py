@@ -86,11 +86,11 @@ speed, which sent the 24 cm pendulum and the QUBE-Servo 3 into the arm
 limit); the margin from the damping loss ``L``; the braking curve; ``k_up``;
 the catch at 17 degrees. Its third: the margin's growth ``margin_grow``
 (derived from the QUBE-Servo 2 set with Quanser's damping, the law swung
-up 80.3 % of ``--damping quanser``, seeds 0, 1, 81.2 %; now 99.7 %, 99.8 %;
-every other set and range the same or better), and the supervisor's catch
-gate with its cut of the margin (``scale``, see
-:mod:`qubegen.controller.supervisor`). Its fourth: the cut slows the pump
-too (``W_keep``). Tried and dropped: the arm speed to 0 near upright once
+up 80.3 % of ``--damping quanser``, seeds 0, 1, 81.2 %; then 99.7 %, 99.8 %,
+with ``W_keep`` 99.6 %, 99.9 %; every other set and range the same or
+better), and the supervisor's catch gate with its cut of the margin
+(``scale``, see :mod:`qubegen.controller.supervisor`). Its fourth: the cut
+slows the pump too (``W_keep``). Tried and dropped: the arm speed to 0 near upright once
 the energy suffices; a larger ``W``, a stiffer or growing braking curve,
 another lead; an energy mix ``lam`` lower at the top (the QUBE-Servo 3
 +-10 % 99.5-99.9 %, but the QUBE-Servo 2's range 94.8-96.7 % and the
@@ -140,8 +140,11 @@ ARM_LIMIT = 2.0
 class LawRatios:
     """The law's design ratios (dimensionless unless stated); :func:`swingup_spec` scales them.
 
-    Tuned by a (1+1) evolution strategy on the Monte Carlo batch
-    (``benchmarks/tune_swingup.py``) and the three shipped sets from hanging.
+    Most were tuned by a (1+1) evolution strategy on the Monte Carlo batch of
+    ``benchmarks/bench_swingup.py`` and the three shipped sets from hanging;
+    ``k_up`` was raised by hand, ``margin_grow`` and ``t_grow`` come from a
+    grid search, ``w_keep`` from a sweep (``benchmarks/tune_swingup.py
+    --check``, which also runs the strategy again over all of them).
     """
 
     w: float = 0.808            # W / w0: the pump's arm swing, rad
@@ -150,7 +153,7 @@ class LawRatios:
     lead_extra: float = -0.00083  # s, added to the filter lag and the reversal time
     tau_omega_f: float = 0.561  # tau * omega_f: the servo is about twice as fast as the filter
     margin: float = 1.158       # margin per unit of the damping loss L = 2 Dp / (J w0)
-    margin_0: float = 0.439     # margin beyond the damping loss (the arm's drain, the centrifugal pull)
+    margin_0: float = 0.439     # margin beyond the damping loss (the arm's drain, centrifugal pull)
     margin_min: float = 0.626   # fraction of the margin on entering swing-up (f = 1)
     band: float = 0.0295        # the energy gain saturates at E_t -+ band E_up
     lam: float = 1.0            # energy mix: 0 arm frame, 1 momentum
@@ -164,10 +167,10 @@ class LawRatios:
     t_grow: float = 2.0         # s (a grid search on light-damping sets: 0.3 is too little)
     r_min: float = 0.2          # smallest centring factor
     w_grow: float = 0.3         # W grows by this fraction as the centring relaxes
-    w_keep: float = 0.3         # the pump's speed keeps this much of W as refused catches cut the margin
-    k_up: float = 0.51          # k_up / (c_s / m_c)^2 (the search's 0.478, raised to give 1 at 24 cm)
+    w_keep: float = 0.3         # share of W that refused catches leave the pump, in [0, 1]
+    k_up: float = 0.51          # k_up / (c_s / m_c)^2 (the search's 0.478, raised: 1 at 24 cm)
     k_up_max: float = 1.0       # k_up at most: no pumping at upright
-    catch_enter: float = math.radians(17.0)  # inside the paper's 20 degrees: a fast arrival goes on
+    catch_enter: float = math.radians(17.0)  # inside the paper's 20 degrees: fast arrivals go on
     catch_exit: float = math.radians(30.0)   # hysteresis: a fall is 10 degrees past it
 
     def __post_init__(self):
@@ -176,6 +179,13 @@ class LawRatios:
             if isinstance(value, bool) or not isinstance(value, (int, float)) \
                     or not math.isfinite(value):
                 raise ParameterError(f"ratios.{item.name}: expected a finite number, got {value!r}")
+            object.__setattr__(self, item.name, float(value))  # frozen: the dataclass idiom
+        for name in ("b0", "tau_omega_f", "band", "t_relax", "t_grow"):  # divisors
+            if not getattr(self, name) > 0.0:
+                raise ParameterError(
+                    f"ratios.{name}: expected a number > 0, got {getattr(self, name)!r}")
+        if not 0.0 <= self.w_keep <= 1.0:
+            raise ParameterError(f"ratios.w_keep: expected a number in [0, 1], got {self.w_keep!r}")
 
 
 @dataclass(frozen=True)
@@ -335,7 +345,8 @@ def margin_growth(spec, n):
 
 
 def arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f, growth=1.0, scale=1.0):
-    """The arm speed reference ``r`` in rad/s (steps 1-4); ``scale`` multiplies the margin."""
+    """The arm speed reference ``r`` in rad/s (steps 1-4); ``scale`` (the supervisor's cut)
+    multiplies the margin and the pump's speed beyond ``W_keep``."""
     w = pendulum_rate(spec, alpha, theta_dot, alpha_dot)
     E = swing_energy(spec, alpha, alpha_dot, w)
     B = pump_sensitivity(spec, alpha, alpha_dot, w)
@@ -371,7 +382,7 @@ def arm_voltage(spec, alpha, theta_dot, alpha_dot, accel):
 
 
 def swingup_voltage(spec, theta, alpha, theta_dot, alpha_dot, n, scale=1.0):
-    """The swing-up voltage (V, ``|V| <= V_max``) after ``n`` samples, the margin times ``scale``."""
+    """The swing-up voltage (V, ``|V| <= V_max``) after ``n`` samples, cut by ``scale``."""
     f = relax_factor(spec, n)
     r = arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f, margin_growth(spec, n),
                             scale)

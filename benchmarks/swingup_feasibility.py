@@ -33,7 +33,7 @@ prints, beside it, the best height reached with any arrival rate (as
 
 Run from the repository root:
 ``python benchmarks/swingup_feasibility.py [--seed S] [--limit N] [--controls K]
-[--caps 10,11,12] [--theta-max 1.5]``.
+[--caps 10,11,12] [--theta-max 1.5] [--params NAME] [--damping range|quanser|paper|own]``.
 """
 import argparse
 import math
@@ -48,7 +48,7 @@ from qubegen.controller.from_design import spec_from_design
 from qubegen.design.gain import design
 from qubegen.model.linear import linear_model
 from qubegen.model.nonlinear import parametric_dynamics
-from qubegen.model.params import PARAMETER_NAMES, load_parameters
+from qubegen.model.params import PARAMETER_NAMES, load_parameters, shipped_sets
 from qubegen.sim import sil
 from qubegen.sim.simulate import HANGING, SimOptions
 
@@ -224,13 +224,21 @@ def wrap(a):
     return math.atan2(math.sin(a), math.cos(a))
 
 
-def batch_outcome(seed, runs):
-    """The benchmark's sets, its success mask and the single-run simulator of the law."""
-    params = load_parameters()
+def batch_outcome(seed, runs, name="qube_servo2", damping="range"):
+    """The benchmark's sets, its success mask and the single-run simulator of the law.
+
+    ``name`` is the shipped set the law is derived from and the draws vary;
+    ``damping`` is bench_swingup's (``range``, ``quanser``, ``paper``) or
+    ``own``, the set's own damping +-10 % as every other parameter.
+    """
+    params = load_parameters(name)
     lin = linear_model(params, "quanser", "upright")
     spec = spec_from_design(design(lin.A, lin.B, "lqr"), params, "quanser")
     options = SimOptions(x0=HANGING, step_size=0.0, seed=seed)
-    sets = parameter_sets(params, runs, seed=seed)
+    if damping == "own":
+        sets = sil.perturbed_parameter_sets(params, runs, spread=0.1, seed=seed)
+    else:
+        sets = parameter_sets(params, runs, seed=seed, damping=damping)
     batch = sil.simulate_batch("quanser", spec, options, sets)
     final = np.abs(np.remainder(batch.x_final[:, 1], 2.0 * math.pi) - math.pi)
     ok = (np.isfinite(batch.catch_time) & (np.degrees(final) <= 3.0) & (batch.fault == 0)
@@ -281,6 +289,10 @@ def main():
     parser.add_argument("--controls", type=int, default=3, help="successful runs as controls")
     parser.add_argument("--caps", default="10,11,12", help="voltage caps, V (default 10,11,12)")
     parser.add_argument("--theta-max", type=float, default=1.5, help="|theta| bound, rad")
+    parser.add_argument("--params", default="qube_servo2", choices=shipped_sets(),
+                        help="the shipped set the law is derived from and the draws vary")
+    parser.add_argument("--damping", default="range", choices=("range", "quanser", "paper", "own"),
+                        help="bench_swingup's damping draw, or own: the set's +-10 %%")
     args = parser.parse_args()
     try:
         caps = [float(c) for c in args.caps.split(",")]
@@ -290,13 +302,14 @@ def main():
             or not all(c > 0 for c in caps) or not args.theta_max > 0:
         parser.error("expected --runs >= 1, --seed, --limit, --controls >= 0, caps and "
                      "--theta-max > 0")
-    params, sets, ok, law = batch_outcome(args.seed, args.runs)
+    params, sets, ok, law = batch_outcome(args.seed, args.runs, args.params, args.damping)
     failing = np.flatnonzero(~ok)
     chosen = list(np.flatnonzero(ok)[:args.controls])
     chosen += list(failing[:args.limit] if args.limit else failing)
     nominal = params.kt / params.Rm
     problem = Feasibility(args.theta_max)
-    print(f"seed {args.seed}: {len(failing)} of {args.runs} runs fail; |theta| <= "
+    print(f"{args.params}, damping {args.damping}, "
+          f"seed {args.seed}: {len(failing)} of {args.runs} runs fail; |theta| <= "
           f"{args.theta_max} rad, window {math.degrees(WINDOW):.0f} deg, rest: within {math.degrees(REST):.0f} deg, |alpha_dot| <= "
           f"{RATE_ALPHA} rad/s, |theta_dot| <= {RATE_THETA} rad/s, T <= {T_FIXED} s, N = {N}")
     print(f"{'run':>4} {'Dp':>8} {'Dr':>8} {'kt/Rm':>6} {'law':>12} "

@@ -107,7 +107,11 @@ short of the window at 10 V nearly all the time (11 V: 99.3 %).
 The shipped sets, 50 noise seeds: all caught and balanced, catch median
 ``qube_servo2`` 3.6 s, ``qube_servo3`` 2.4 s, ``long_pendulum`` 4.1 s; the
 QUBE-Servo 3 set +-10 %: 99.6-100.0 %. The paper's damping on every run:
-51.9 %; Quanser's: 100.0 %.
+51.9 %; Quanser's: 100.0 %. The 24 cm pendulum's set +-10 %: 54.0 %, the
+law's own limit, not physics: its success follows kt/Rm over mp Lp (0 %
+at 0.9 of the nominal's, 99 % above 1.1), and optimal control swings 10
+of 10 of its failures up to rest, 9 within 2.1 s, with arm swings to the
+braking limit that this pump does not make.
 
 Assumptions: the model of :mod:`qubegen.model.nonlinear` (``quanser``
 variant) with the nominal parameters in the servo; velocities from the

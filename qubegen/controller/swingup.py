@@ -111,7 +111,8 @@ QUBE-Servo 3 set +-10 %: 99.6-100.0 %. The paper's damping on every run:
 law's own limit, not physics: its success follows kt/Rm over mp Lp (0 %
 at 0.9 of the nominal's, 99 % above 1.1), and optimal control swings 10
 of 10 of its failures up to rest, 9 within 2.1 s, with arm swings to the
-braking limit that this pump does not make.
+braking limit that this pump does not make (a lead 15 ms shorter: 61.6 %,
+but the QUBE-Servo 2's range 92.1 %).
 
 Assumptions: the model of :mod:`qubegen.model.nonlinear` (``quanser``
 variant) with the nominal parameters in the servo; velocities from the

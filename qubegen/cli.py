@@ -46,8 +46,16 @@ def _design_flags(p):
     _add_design(p)
 
 
+def _swingup_cap_flag(p):
+    p.add_argument("--swingup-v-max", type=float, default=None, metavar="V",
+                   help="the swing-up's voltage cap QUBE_SWINGUP_V_MAX in V, the law derived "
+                        "for it (default: 10; 1 to V_max = 15): a pendulum heavy for its "
+                        "motor may need more")
+
+
 def _simulate_flags(p):
     _design_flags(p)
+    _swingup_cap_flag(p)
     p.add_argument("--K", metavar="k1,k2,k3,k4", help="use this gain instead of a design")
     p.add_argument("--step", type=float, default=None,
                    help="step of theta_r in rad at 1 s (default: pi/2; 0 from hanging)")
@@ -77,6 +85,7 @@ def _simulate_flags(p):
 
 def _codegen_flags(p):
     _design_flags(p)
+    _swingup_cap_flag(p)
     p.add_argument("--K", metavar="k1,k2,k3,k4", help="use this gain instead of a design")
     p.add_argument("--float", action="store_true", help="single precision (qube_real_t = float)")
     p.add_argument("--out", metavar="DIR", required=True, help="directory for qube_controller.h/.c")
@@ -112,6 +121,7 @@ def _robustness_flags(p):
 
 def _montecarlo_flags(p):
     _gain_flags(p)
+    _swingup_cap_flag(p)
     p.add_argument("--runs", type=int, default=1000, help="perturbed pendulums (default: 1000)")
     p.add_argument("--spread", type=float, default=0.1,
                    help="largest relative change of each parameter but g (default: 0.1)")

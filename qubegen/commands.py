@@ -91,9 +91,16 @@ def request_from_args(args):
 
 
 def spec_from_args(args, params, lin):
-    """The controller spec of ``--K`` (a given gain) or of the requested design."""
-    from qubegen.controller.request import design_request
-    return design_request(request_from_args(args), params, lin)[1]
+    """The controller spec of ``--K`` (a given gain) or of the requested design, its swing-up
+    law derived for ``--swingup-v-max`` where the command has it."""
+    from qubegen.controller.request import design_request, with_swingup_cap
+    spec = design_request(request_from_args(args), params, lin)[1]
+    cap = getattr(args, "swingup_v_max", None)
+    if cap is None:
+        return spec
+    if getattr(args, "balance_only", False):
+        raise QubegenError("--swingup-v-max: the balance-only controller has no swing-up")
+    return with_swingup_cap(spec, params, cap)
 
 
 def design_json(d, variant):

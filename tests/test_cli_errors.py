@@ -1,7 +1,17 @@
 """Errors a user meets end with one line on stderr and exit code 2."""
+import argparse
+import math
+
+from hypothesis import given, settings, strategies as st
 import pytest
 
 from qubegen.cli import main
+from qubegen.commands import spec_from_args
+from qubegen.controller.request import SWINGUP_CAP_MIN
+from qubegen.controller.spec import swingup_cap
+from qubegen.errors import QubegenError
+from qubegen.model.linear import linear_model
+from qubegen.model.params import load_parameters
 
 
 @pytest.fixture
@@ -22,6 +32,12 @@ def afile(tmp_path):
     (["design", "--poles", "-1,-2,-3,-4"], "--poles"),
     (["design", "--method", "acker", "--poles", "-1,-2,x,-4"], "poles"),
     (["simulate", "--bogus"], "unrecognized arguments: --bogus"),
+    (["codegen", "--swingup-v-max", "20", "--out", "{tmp}/c"],
+     "--swingup-v-max: expected a voltage in [1, 15] V (at most V_max"),
+    (["simulate", "--start", "hanging", "--swingup-v-max", "nan"], "got nan"),
+    (["montecarlo", "--runs", "2", "--swingup-v-max", "0"], "--swingup-v-max: expected"),
+    (["codegen", "--balance-only", "--swingup-v-max", "12", "--out", "{tmp}/c"],
+     "--swingup-v-max: the balance-only controller has no swing-up"),
 ])
 def test_one_line_exit_2(argv, words, tmp_path, afile, capsys):
     argv = [a.format(tmp=tmp_path, afile=afile) for a in argv]
@@ -57,3 +73,25 @@ def test_a_gain_that_overflows_the_closed_loop_is_one_line(tmp_path, capsys):
     assert code == 2 and err.count("\n") == 1
     assert "A - BK overflows" in err and "1e+308" in err
     assert not list(tmp_path.iterdir())
+
+
+PARAMS = load_parameters()
+LIN = linear_model(PARAMS, "quanser", "upright")
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                 st.floats(min_value=SWINGUP_CAP_MIN, max_value=15.0)))
+def test_any_swingup_cap_is_taken_exactly_or_refused_in_one_line(cap):
+    args = argparse.Namespace(method="lqr", Q=None, R=None, poles=None, K=None,
+                              swingup_v_max=cap, balance_only=False)
+    if SWINGUP_CAP_MIN <= cap <= 15.0:
+        spec = spec_from_args(args, PARAMS, LIN)
+        assert swingup_cap(spec) == cap == spec.supervisor.swingup.V_max
+        assert all(math.isfinite(getattr(spec.supervisor.swingup, name))
+                   for name in ("t_lead", "half_lead_sq", "inv_B0", "inv_band"))
+    else:
+        with pytest.raises(QubegenError, match=r"^--swingup-v-max: expected a voltage in "
+                                               r"\[1, 15\] V") as error:
+            spec_from_args(args, PARAMS, LIN)
+        assert "\n" not in str(error.value) and repr(cap) in str(error.value)

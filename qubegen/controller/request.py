@@ -5,17 +5,22 @@ flags (``--method`` lqr, acker, dlqr or lqi, ``--Q``, ``--R``, ``--poles``, ``--
 :class:`DesignRequest` holds them, checked once, and :func:`design_request`
 turns it into the design and the :class:`ControllerSpec`. Its
 :meth:`DesignRequest.flags` prints the request back as flags, so advice can
-name a command the user can paste.
+name a command the user can paste. :func:`with_swingup_cap` derives the
+swing-up law for another cap (``--swingup-v-max`` of ``codegen``,
+``simulate`` and ``montecarlo``).
 """
 from dataclasses import dataclass, replace
 
-from qubegen.controller.from_design import spec_from_design
+from qubegen.controller.from_design import spec_from_design, with_supervisor
 from qubegen.design.gain import PAPER_POLES, PAPER_Q_DIAGONAL, PAPER_R, design, parse_vector
 from qubegen.design.lqi import LQI_Q_INTEGRAL
 from qubegen.design.placement import format_complex, parse_poles
 from qubegen.errors import DesignError
 
 METHODS = ("lqr", "acker", "dlqr", "lqi")
+#: Smallest swing-up cap ``--swingup-v-max`` takes, V: below it the law's arm
+#: reversal time, the lead it predicts over, runs away.
+SWINGUP_CAP_MIN = 1.0
 
 
 @dataclass(frozen=True)
@@ -133,3 +138,19 @@ def design_request(request, params, lin):
         R = PAPER_R if request.R is None else request.R
         d = design(lin.A, lin.B, request.method, Q=Q, R=R, Ts=1e-3)
     return d, spec_from_design(d, params, lin.variant)
+
+
+def with_swingup_cap(spec, params, cap):
+    """``spec`` (the whole controller) with its swing-up law derived for the cap ``cap`` in V.
+
+    Raises
+    ------
+    DesignError
+        Unless ``SWINGUP_CAP_MIN <= cap <= spec.V_max`` (nan included): a cap
+        above the balance law's would be cut to it without a word.
+    """
+    if not SWINGUP_CAP_MIN <= cap <= spec.V_max:
+        raise DesignError(f"--swingup-v-max: expected a voltage in [{SWINGUP_CAP_MIN:g}, "
+                          f"{spec.V_max:g}] V (at most V_max, the balance law's cap), "
+                          f"got {cap!r}")
+    return with_supervisor(spec, params, v_max=cap)

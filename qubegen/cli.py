@@ -50,7 +50,8 @@ def _swingup_cap_flag(p):
     p.add_argument("--swingup-v-max", type=float, default=None, metavar="V",
                    help="the swing-up's voltage cap QUBE_SWINGUP_V_MAX in V, the law derived "
                         "for it (default: 10; 1 to V_max = 15): a pendulum heavy for its "
-                        "motor may need more")
+                        "motor may need more; check the arm's travel with montecarlo "
+                        "--start hanging first (the README)")
 
 
 def _simulate_flags(p):

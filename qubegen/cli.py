@@ -242,7 +242,7 @@ def _add_design(p):
 #: Options whose values may start with '-' (negative numbers): `--poles -5,...`
 #: is read as `--poles=-5,...` rather than as an unknown option.
 _VALUE_OPTIONS = ("--poles", "--Q", "--R", "--K", "--step", "--push", "--arm-torque",
-                  "--coulomb-arm")
+                  "--coulomb-arm", "--swingup-v-max")
 
 
 def _join_values(argv):

@@ -99,7 +99,8 @@ def spec_from_args(args, params, lin):
     if cap is None:
         return spec
     if getattr(args, "balance_only", False):
-        raise QubegenError("--swingup-v-max: the balance-only controller has no swing-up")
+        raise QubegenError(f"--swingup-v-max: the balance-only controller has no swing-up, "
+                           f"got --swingup-v-max {cap!r} with --balance-only")
     return with_swingup_cap(spec, params, cap)
 
 

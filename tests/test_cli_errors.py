@@ -36,6 +36,8 @@ def afile(tmp_path):
      "--swingup-v-max: expected a voltage in [1, 15] V (at most V_max"),
     (["simulate", "--start", "hanging", "--swingup-v-max", "nan"], "got nan"),
     (["montecarlo", "--runs", "2", "--swingup-v-max", "0"], "--swingup-v-max: expected"),
+    (["simulate", "--start", "hanging", "--swingup-v-max", "-inf"], "got -inf"),
+    (["codegen", "--swingup-v-max", "-5e-1", "--out", "{tmp}/c"], "got -0.5"),
     (["codegen", "--balance-only", "--swingup-v-max", "12", "--out", "{tmp}/c"],
      "--swingup-v-max: the balance-only controller has no swing-up"),
 ])
@@ -46,6 +48,7 @@ def test_one_line_exit_2(argv, words, tmp_path, afile, capsys):
     assert code == 2, err
     assert err.count("\n") == 1 and words in err and "Traceback" not in err
     assert not err.startswith("qubegen: error: qubegen")
+    assert not (tmp_path / "c").exists()  # a refused codegen writes no folder
 
 
 def test_csv_into_a_new_folder_is_created(tmp_path, capsys):
@@ -95,3 +98,22 @@ def test_any_swingup_cap_is_taken_exactly_or_refused_in_one_line(cap):
                                                r"\[1, 15\] V") as error:
             spec_from_args(args, PARAMS, LIN)
         assert "\n" not in str(error.value) and repr(cap) in str(error.value)
+
+
+def test_the_swingup_cap_keeps_the_supervisor_and_refuses_a_balance_only_spec():
+    from dataclasses import replace
+    from qubegen.controller.from_design import balance_only
+    from qubegen.controller.request import with_swingup_cap
+    from qubegen.controller.swingup import swingup_spec
+    args = argparse.Namespace(method="lqr", Q=None, R=None, poles=None, K=None,
+                              swingup_v_max=None, balance_only=False)
+    whole = spec_from_args(args, PARAMS, LIN)
+    custom = replace(whole, supervisor=replace(whole.supervisor, arm_limit=1.8, stall_time=2.0))
+    capped = with_swingup_cap(custom, PARAMS, 12.0)
+    assert (capped.supervisor.arm_limit, capped.supervisor.stall_time) == (1.8, 2.0)
+    assert capped.supervisor.swingup == swingup_spec(PARAMS, v_max=12.0)  # the law for 12 V
+    assert with_swingup_cap(whole, PARAMS, 10.0) == whole  # the default cap changes nothing
+    with pytest.raises(QubegenError, match=r"^--swingup-v-max: the balance-only controller"):
+        with_swingup_cap(balance_only(whole), PARAMS, 12.0)
+    with pytest.raises(QubegenError, match=r"got '12'$"):
+        with_swingup_cap(whole, PARAMS, "12")

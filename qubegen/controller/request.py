@@ -11,7 +11,8 @@ swing-up law for another cap (``--swingup-v-max`` of ``codegen``,
 """
 from dataclasses import dataclass, replace
 
-from qubegen.controller.from_design import spec_from_design, with_supervisor
+from qubegen.controller.from_design import spec_from_design
+from qubegen.controller.modes import swingup_spec
 from qubegen.design.gain import PAPER_POLES, PAPER_Q_DIAGONAL, PAPER_R, design, parse_vector
 from qubegen.design.lqi import LQI_Q_INTEGRAL
 from qubegen.design.placement import format_complex, parse_poles
@@ -141,16 +142,24 @@ def design_request(request, params, lin):
 
 
 def with_swingup_cap(spec, params, cap):
-    """``spec`` (the whole controller) with its swing-up law derived for the cap ``cap`` in V.
+    """``spec`` (the whole controller) with its swing-up law derived for the cap ``cap`` in V;
+    the supervisor's other settings are kept.
 
     Raises
     ------
     DesignError
-        Unless ``SWINGUP_CAP_MIN <= cap <= spec.V_max`` (nan included): a cap
-        above the balance law's would be cut to it without a word.
+        For a balance-only ``spec``, or unless ``SWINGUP_CAP_MIN <= cap <=
+        spec.V_max`` (nan included): a cap above the balance law's would be
+        cut to it without a word.
     """
-    if not SWINGUP_CAP_MIN <= cap <= spec.V_max:
+    if spec.supervisor is None:
+        raise DesignError(f"--swingup-v-max: the balance-only controller has no swing-up, "
+                          f"got --swingup-v-max {cap!r} with it")
+    if isinstance(cap, bool) or not isinstance(cap, (int, float)) \
+            or not SWINGUP_CAP_MIN <= cap <= spec.V_max:
         raise DesignError(f"--swingup-v-max: expected a voltage in [{SWINGUP_CAP_MIN:g}, "
                           f"{spec.V_max:g}] V (at most V_max, the balance law's cap), "
                           f"got {cap!r}")
-    return with_supervisor(spec, params, v_max=cap)
+    law = swingup_spec(params, float(cap), spec.omega_f, spec.Ts)
+    return replace(spec, supervisor=replace(spec.supervisor, swingup=law,
+                                            swingup_v_max=float(cap)))

@@ -91,17 +91,16 @@ def request_from_args(args):
 
 
 def spec_from_args(args, params, lin):
-    """The controller spec of ``--K`` (a given gain) or of the requested design, its swing-up
-    law derived for ``--swingup-v-max`` where the command has it."""
+    """The controller spec of ``--K`` (a given gain) or of the requested design: balance-only
+    for ``--balance-only``, its swing-up law derived for ``--swingup-v-max`` (where the
+    command has them; with_swingup_cap refuses the two together)."""
+    from qubegen.controller.from_design import balance_only
     from qubegen.controller.request import design_request, with_swingup_cap
     spec = design_request(request_from_args(args), params, lin)[1]
-    cap = getattr(args, "swingup_v_max", None)
-    if cap is None:
-        return spec
     if getattr(args, "balance_only", False):
-        raise QubegenError(f"--swingup-v-max: the balance-only controller has no swing-up, "
-                           f"got --swingup-v-max {cap!r} with --balance-only")
-    return with_swingup_cap(spec, params, cap)
+        spec = balance_only(spec)
+    cap = getattr(args, "swingup_v_max", None)
+    return spec if cap is None else with_swingup_cap(spec, params, cap)
 
 
 def design_json(d, variant):
@@ -294,10 +293,8 @@ def _print_run(out, args, params, lin, spec, linear, result, metrics, requiremen
 def cmd_codegen(args):
     """``qubegen codegen``: render (and optionally build) the C controller of a design."""
     from qubegen.codegen.render import render_controller
-    from qubegen.controller.from_design import balance_only
     params, lin = load_model(args)
     spec = spec_from_args(args, params, lin)
-    spec = balance_only(spec) if args.balance_only else spec
     with np.errstate(over="ignore", invalid="ignore"):  # overflow is refused just below
         closed_loop = lin.A - lin.B @ np.array(spec.K)[None, :]
     if not np.all(np.isfinite(closed_loop)):

@@ -154,7 +154,7 @@ def with_swingup_cap(spec, params, cap):
     """
     if spec.supervisor is None:
         raise DesignError(f"--swingup-v-max: the balance-only controller has no swing-up, "
-                          f"got --swingup-v-max {cap!r} with it")
+                          f"got --swingup-v-max {cap!r} with --balance-only")
     if isinstance(cap, bool) or not isinstance(cap, (int, float)) \
             or not SWINGUP_CAP_MIN <= cap <= spec.V_max:
         raise DesignError(f"--swingup-v-max: expected a voltage in [{SWINGUP_CAP_MIN:g}, "

@@ -359,10 +359,10 @@ def arm_speed_reference(spec, theta, alpha, theta_dot, alpha_dot, f, growth=1.0,
     if E < spec.E_kick:
         r = math.copysign(W, B)
     else:
-        E_t = spec.E_up * (1.0 + spec.margin_half * scale * (1.0 + math.cos(alpha))
+        c = math.cos(alpha)
+        E_t = spec.E_up * (1.0 + spec.margin_half * scale * (1.0 + c)
                            * (1.0 - spec.margin_ramp * f) * growth)
         r = W * clamp((E_t - E) * spec.inv_band, 1.0) * clamp(B * spec.inv_B0, 1.0)
-        c = math.cos(alpha)
         if c < 0.0:
             r *= 1.0 + spec.k_up * c  # less arm speed above horizontal: its centrifugal pull
     r -= spec.k_center * f * theta

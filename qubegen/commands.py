@@ -196,6 +196,7 @@ def cmd_simulate(args):
 
 def _report_swingup(args, params, lin, spec, result):
     """``simulate --start hanging``: the catch, not the step; exit 1 unless it succeeded."""
+    from qubegen.controller.spec import swingup_cap
     from qubegen.sim.catch import catch_metrics
     if spec.supervisor is None:
         raise QubegenError("--start hanging: expected the whole controller, got a balance-only "
@@ -203,14 +204,15 @@ def _report_swingup(args, params, lin, spec, result):
     if args.csv:
         result.to_csv(args.csv)
     catch = catch_metrics(result, spec.supervisor.arm_limit)
+    cap = swingup_cap(spec)  # the owner's --swingup-v-max, or the default
     out = sys.stderr if args.csv is not None and _is_stdout(args.csv) else sys.stdout
     if args.json:
         print(json.dumps({"swingup": catch.to_dict(), "variant": lin.variant, "K": list(spec.K),
-                          "diverged_at": result.diverged_at, "pass": catch.success}, indent=2),
+                          "swingup_v_max": cap, "diverged_at": result.diverged_at, "pass": catch.success}, indent=2),
               file=out)
     else:
         print(f"from hanging: {lin.variant} plant, parameters {params.name}, "
-              f"{args.duration:g} s at 1 kHz", file=out)
+              f"{args.duration:g} s at 1 kHz, swing-up cap {cap:g} V", file=out)
         units = {"catch_time": "s", "final_deviation_deg": "deg", "fault_time": "s",
                  "max_voltage": "V", "max_abs_theta": "rad"}
         for key, unit in units.items():

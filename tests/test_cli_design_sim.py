@@ -156,6 +156,10 @@ def test_a_heavy_pendulum_needs_a_higher_swingup_cap(capsys, tmp_path):
                  "--swingup-v-max", "13"]) == 0
     at_13 = json.loads(capsys.readouterr().out)
     assert at_10["swingup"]["success"] is False and at_13["swingup"]["success"] is True
+    assert (at_10["swingup_v_max"], at_13["swingup_v_max"]) == (10.0, 13.0)
+    assert main(["simulate", "--params", str(path), "--start", "hanging",
+                 "--swingup-v-max", "13"]) == 0
+    assert "swing-up cap 13 V" in capsys.readouterr().out
     assert main(["codegen", "--params", str(path), "--swingup-v-max", "13", "--out",
                  str(tmp_path / "c")]) == 0
     header = (tmp_path / "c" / "qube_controller.h").read_text()

@@ -111,7 +111,7 @@ def test_json_keys_and_text(serial):
     data = json.loads(json.dumps(serial.to_json(), allow_nan=False))
     assert {"success_rate", "successes", "caught", "catch_time_s", "peak_voltage",
             "peak_theta", "faults", "faults_by_kind", "arm_limit_rad", "balanced_deg",
-            "split"} <= set(data)
+            "swingup_v_max", "split"} <= set(data)
     assert set(data["catch_time_s"]) == {"median", "p90", "max"}
     assert data["start"] == "hanging" and data["runs"] == RUNS
     text = format_monte_carlo_hanging(serial)
@@ -124,3 +124,14 @@ def test_the_command_line(capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["start"] == "hanging" and data["runs"] == 4
     assert code == (0 if data["success_rate"] == 1.0 else 1)
+    assert data["swingup_v_max"] == 10.0  # the default cap, reported
+
+
+def test_the_command_line_reports_the_swingup_cap_it_ran(capsys):
+    # an owner comparing runs at several caps must be able to tell them apart from the output
+    args = ["montecarlo", "--start", "hanging", "--runs", "2", "--spread", "0.0", "--workers",
+            "1", "--swingup-v-max", "7.5"]
+    main(args)
+    assert "swing-up cap 7.5 V" in capsys.readouterr().out
+    main(args + ["--json"])
+    assert json.loads(capsys.readouterr().out)["swingup_v_max"] == 7.5

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from qubegen.controller.spec import FAULT_ARM_LIMIT, FAULT_SENSOR, FAULT_STALL
+from qubegen.controller.spec import FAULT_ARM_LIMIT, FAULT_SENSOR, FAULT_STALL, swingup_cap
 from qubegen.errors import QubegenError
 from qubegen.robust.split import CONNECT_TIMEOUT, check_counts, run_split, split_rows
 from qubegen.sim.batch import perturbed_parameter_sets
@@ -45,6 +45,8 @@ class HangingMonteCarloResult:
         Shared by every run (hanging at rest, no step).
     arm_limit : float
         rad, the supervisor's limit a success stays within.
+    swingup_v_max : float
+        V, the swing-up law's cap (``QUBE_SWINGUP_V_MAX``).
     batch : qubegen.sim.sil_whole.SwingUpBatchResult
         Every run's catch time, latched fault, largest ``|theta|`` and
         ``|V_m|``, final state (rows as ``batch.params``).
@@ -64,6 +66,7 @@ class HangingMonteCarloResult:
     seed: int
     options: SimOptions
     arm_limit: float
+    swingup_v_max: float
     batch: object
     statistics: dict
     backend: str
@@ -89,7 +92,7 @@ class HangingMonteCarloResult:
 
         Keys: ``parameter_set``, ``variant``, ``start`` ("hanging"), ``runs``,
         ``spread``, ``seed``, ``noise_seed``, ``duration_s``, ``arm_limit_rad``,
-        ``balanced_deg`` (the final window of a success), ``successes``,
+        ``swingup_v_max`` (V), ``balanced_deg`` (the final window of a success), ``successes``,
         ``success_rate``, ``caught`` (runs caught at all), ``catch_time_s``
         (``median``, ``p90``, ``max`` over the caught runs; None if none),
         ``peak_voltage`` (V) and ``peak_theta`` (rad), the largest over the
@@ -104,7 +107,7 @@ class HangingMonteCarloResult:
                 "start": self.start, "runs": self.runs, "spread": self.spread,
                 "seed": self.seed, "noise_seed": self.options.seed,
                 "duration_s": self.options.duration, "arm_limit_rad": self.arm_limit,
-                "balanced_deg": BALANCED_DEG, "successes": s["successes"],
+                "swingup_v_max": self.swingup_v_max, "balanced_deg": BALANCED_DEG, "successes": s["successes"],
                 "success_rate": s["success_rate"],
                 "caught": int(np.count_nonzero(np.isfinite(self.batch.catch_time))),
                 "catch_time_s": {"median": number(s["catch_median"]),
@@ -163,7 +166,8 @@ def monte_carlo_hanging(params, variant, spec, runs, spread, seed, workers=None,
     arm_limit = spec.supervisor.arm_limit
     return HangingMonteCarloResult(
         parameter_set=params.name, variant=variant, start="hanging", runs=runs,
-        spread=float(spread), seed=seed, options=options, arm_limit=arm_limit, batch=batch,
+        spread=float(spread), seed=seed, options=options, arm_limit=arm_limit,
+        swingup_v_max=swingup_cap(spec), batch=batch,
         statistics=swingup_statistics(batch, arm_limit), backend=backend,
         chunks=tuple(len(task[3]) for task in tasks))
 
@@ -180,7 +184,8 @@ def format_monte_carlo_hanging(result):
         f"  {o.duration:g} s from hanging at rest, the whole controller (swing-up, catch, "
         f"balance, supervisor), noise {'on' if o.noise else 'off'}, quantization "
         f"{'on' if o.quantize else 'off'} (noise seed {o.seed}); C batch engine, "
-        f"{result.backend}, {len(result.chunks)} chunk{'s' if len(result.chunks) > 1 else ''}",
+        f"{result.backend}, {len(result.chunks)} chunk{'s' if len(result.chunks) > 1 else ''}, "
+        f"swing-up cap {result.swingup_v_max:g} V",
         f"  success (caught, within {BALANCED_DEG:g} deg of upright at the end, no fault, "
         f"|theta| <= {result.arm_limit:g} rad): {100 * s['success_rate']:.2f} % "
         f"({s['successes']} of {s['runs']})",

@@ -1,6 +1,6 @@
 """Tune the swing-up law's design ratios over several distributions of pendulums.
 
-A (1+1) evolution strategy over :class:`qubegen.controller.swingup.LawRatios`
+A (1+1) evolution strategy over :class:`qubegen.controller.law_ratios.LawRatios`
 and the supervisor's ``catch_overdrive`` and ``margin_cut``: log-normal
 steps on one to four of them at a time, the step size times 1.5 on an
 improvement and 0.96 on a rejection (it settles near a 9 % success rate,
@@ -42,7 +42,7 @@ from bench_swingup import parameter_sets  # noqa: E402  (a sibling script)
 from qubegen.controller.from_design import (  # noqa: E402
     balance_only, spec_from_design, with_supervisor)
 from qubegen.controller.spec import SupervisorSpec  # noqa: E402
-from qubegen.controller.swingup import LawRatios  # noqa: E402
+from qubegen.controller.law_ratios import LawRatios  # noqa: E402
 from qubegen.design.gain import design  # noqa: E402
 from qubegen.errors import ParameterError  # noqa: E402
 from qubegen.model.linear import linear_model  # noqa: E402

@@ -15,6 +15,7 @@ import pytest
 
 from qubegen.controller import modes
 from qubegen.controller import swingup as su
+from qubegen.controller.law_ratios import LawRatios
 from qubegen.controller.from_design import (balance_only, spec_from_design, supervisor_for,
                                             with_supervisor)
 from qubegen.controller.reference import wrap_angle
@@ -266,7 +267,7 @@ def test_the_margin_pays_the_damping_loss_of_a_free_swing_to_the_top():
     light = P.replace(Dp=5e-5)
     no_damping = su.swingup_spec(light.replace(Dp=0.0))
     spec = su.swingup_spec(light)
-    loss = 2.0 * (spec.margin_half - no_damping.margin_half) / su.LawRatios().margin
+    loss = 2.0 * (spec.margin_half - no_damping.margin_half) / LawRatios().margin
     J, mgl = spec.J, spec.mgl
     a_dot0 = 2.0 * math.sqrt(spec.w0_sq)  # E_up at the bottom
 
@@ -298,21 +299,21 @@ def test_the_pump_scales_with_the_pendulum_and_k_up_with_its_geometry():
 
 
 def test_the_design_ratios_scale_the_constants_and_bad_ones_are_one_line_errors():
-    ratios = su.LawRatios()
+    ratios = LawRatios()
     doubled = su.swingup_spec(P, ratios=dataclasses.replace(ratios, w=2.0 * ratios.w))
     w0 = math.sqrt(P.mp * P.g * P.Lp / 2.0 / (P.Jp + P.mp * P.Lp ** 2 / 4.0))
     assert doubled.W == pytest.approx(2.0 * ratios.w * w0, rel=1e-15)
     assert su.swingup_spec(P).W == pytest.approx(ratios.w * w0, rel=1e-15)
     with pytest.raises(ParameterError, match=r"^ratios\.band: expected a finite number, got nan$"):
-        su.LawRatios(band=math.nan)
+        LawRatios(band=math.nan)
     with pytest.raises(ParameterError, match=r"^ratios\.t_relax: expected a number > 0, got 0\.0$"):
-        su.LawRatios(t_relax=0)
+        LawRatios(t_relax=0)
     with pytest.raises(ParameterError, match=r"^ratios\.w_keep: expected a number in \[0, 1\]"):
-        su.LawRatios(w_keep=1.5)
+        LawRatios(w_keep=1.5)
     # integers are numbers: converted, so the derived spec is all floats
-    assert su.swingup_spec(P, ratios=su.LawRatios(w_keep=1, lam=1)).W_keep == 1.0
+    assert su.swingup_spec(P, ratios=LawRatios(w_keep=1, lam=1)).W_keep == 1.0
     # and the ratios reach the whole controller's spec
-    keep = su.LawRatios(w_keep=0.5)
+    keep = LawRatios(w_keep=0.5)
     assert supervisor_for(P, ratios=keep).swingup.W_keep == 0.5
     lin = linear_model(P, "quanser", "upright")
     whole = spec_from_design(design(lin.A, lin.B, "lqr"), P, "quanser")

@@ -25,7 +25,8 @@ linearisation; its module docstring says why). The whole controller
 from dataclasses import fields
 import math
 
-from qubegen.controller.swingup import LawRatios, SwingUpSpec
+from qubegen.controller.law_ratios import LawRatios
+from qubegen.controller.swingup import SwingUpSpec
 from qubegen.controller.swingup import swingup_spec as _law_spec
 from qubegen.controller.swingup import swingup_voltage as _law_voltage
 from qubegen.errors import ParameterError

@@ -10,8 +10,9 @@ import argparse
 import os
 import sys
 
-from qubegen.commands import (cmd_all, cmd_analyze, cmd_codegen, cmd_design, cmd_model,
-                              cmd_paper, cmd_simulate)
+from qubegen.commands import (cmd_all, cmd_analyze, cmd_design, cmd_model, cmd_paper,
+                              cmd_simulate)
+from qubegen.commands_codegen import cmd_codegen
 from qubegen.commands_identify import cmd_experiment, cmd_identify
 from qubegen.commands_verify import cmd_montecarlo, cmd_pil, cmd_robustness, cmd_tune
 from qubegen.errors import QubegenError

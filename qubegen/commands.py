@@ -14,7 +14,7 @@ import numpy as np
 from qubegen.errors import QubegenError
 
 
-def _complex_pairs(values):
+def complex_pairs(values):
     return [[float(np.real(z)), float(np.imag(z))] for z in values]
 
 
@@ -43,7 +43,7 @@ def cmd_model(args):
         print(json.dumps({
             "variant": lin.variant, "at": lin.at, "state": list(lin.state),
             "A": lin.A.tolist(), "B": lin.B.tolist(), "C": lin.C.tolist(),
-            "eigenvalues": _complex_pairs(lin.eigenvalues),
+            "eigenvalues": complex_pairs(lin.eigenvalues),
             "params": {"name": params.name, "source": params.source, **params.as_dict()},
         }, indent=2))
         return 0
@@ -106,11 +106,11 @@ def spec_from_args(args, params, lin):
 def design_json(d, variant):
     """The JSON object of ``qubegen design --json``."""
     data = {"method": d.method, "variant": variant, "K": list(d.K),
-            "closed_loop_poles": _complex_pairs(d.closed_loop_poles),
+            "closed_loop_poles": complex_pairs(d.closed_loop_poles),
             "Q": None if d.Q is None else [list(r) for r in d.Q],
             "R": None if d.R is None else d.R[0][0]}
     if d.poles is not None:
-        data["poles"] = _complex_pairs(d.poles)
+        data["poles"] = complex_pairs(d.poles)
     if d.Ts is not None:
         data["Ts"] = d.Ts
     if d.method == "acker":
@@ -290,41 +290,6 @@ def _print_run(out, args, params, lin, spec, linear, result, metrics, requiremen
         print(f"  {key:26s} {text}", file=out)
     for name, check in requirements.items():
         print(f"  requirement {requirement_text(name, check)}", file=out)
-
-
-def cmd_codegen(args):
-    """``qubegen codegen``: render (and optionally build) the C controller of a design."""
-    from qubegen.codegen.render import render_controller
-    params, lin = load_model(args)
-    spec = spec_from_args(args, params, lin)
-    with np.errstate(over="ignore", invalid="ignore"):  # overflow is refused just below
-        closed_loop = lin.A - lin.B @ np.array(spec.K)[None, :]
-    if not np.all(np.isfinite(closed_loop)):
-        raise QubegenError(f"K: expected gains whose closed loop A - BK is finite, got "
-                           f"K = {list(spec.K)} (A - BK overflows double precision)")
-    poles = np.linalg.eigvals(closed_loop)
-    if max(poles.real) >= 0 and not args.allow_unstable:
-        raise QubegenError(
-            "K: the closed loop A - BK is unstable on the linear model (poles "
-            + ", ".join(f"{z:.4g}" for z in poles)
-            + "); pass --allow-unstable to generate it anyway")
-    real = "float" if args.float else "double"
-    paths = render_controller(spec, args.out, real)
-    built = None
-    if args.build:
-        from qubegen.codegen.build import build_controller
-        built = build_controller(spec, real).__file__
-    if args.json:
-        print(json.dumps({"files": [str(p) for p in paths], "K": list(spec.K), "real": real,
-                          "closed_loop_poles": _complex_pairs(poles), "built": built},
-                         indent=2))
-        return 0
-    for path in paths:
-        print(f"wrote {path}")
-    print("K = [" + ", ".join(f"{k:.6g}" for k in spec.K) + f"] ({real}), u = -K (x - x_r)")
-    if built:
-        print(f"built {built} (gcc -std=c99 -Wall -Wextra -Werror)")
-    return 0
 
 
 def cmd_paper(args):

@@ -164,3 +164,34 @@ def test_a_heavy_pendulum_needs_a_higher_swingup_cap(capsys, tmp_path):
                  str(tmp_path / "c")]) == 0
     header = (tmp_path / "c" / "qube_controller.h").read_text()
     assert "#define QUBE_SWINGUP_V_MAX (13.0)" in header
+    assert "swing-up check (nominal weak_long, " in capsys.readouterr().out
+    # at the default cap codegen still writes the controller, and warns on stderr with the way out
+    assert main(["codegen", "--params", str(path), "--out", str(tmp_path / "c10")]) == 0
+    out, err = capsys.readouterr()
+    assert "swing-up check" not in out and (tmp_path / "c10" / "qube_controller.c").is_file()
+    assert err.startswith("warning: swing-up check (nominal weak_long, ") and err.count("\n") == 1
+    assert "never caught at the 10 V swing-up cap" in err and "--swingup-v-max" in err
+
+
+def test_codegen_checks_the_swingup_on_the_nominal_pendulum(capsys, tmp_path):
+    # codegen's check runs the Python reference; the C batch (an independent implementation of
+    # controller and plant, the controller bit-exact by design, the plant's arithmetic not)
+    # must see the same catch, to the sample, with the same noise seed
+    from qubegen.controller.from_design import spec_from_design
+    from qubegen.design.gain import design
+    from qubegen.model.params import PARAMETER_NAMES
+    from qubegen.sim.sil import simulate_batch
+    from qubegen.sim.simulate import HANGING, SimOptions
+    assert main(["codegen", "--params", "qube_servo3", "--out", str(tmp_path / "c"),
+                 "--json"]) == 0
+    check = json.loads(capsys.readouterr().out)["swingup_check"]
+    params = load_parameters("qube_servo3")
+    lin = linear_model(params, "quanser", "upright")
+    spec = spec_from_design(design(lin.A, lin.B, "lqr"), params, "quanser")
+    batch = simulate_batch("quanser", spec, SimOptions(x0=HANGING, step_size=0.0, seed=0),
+                           np.array([[getattr(params, n) for n in PARAMETER_NAMES]]))
+    assert check["success"] is True and check["swingup_v_max"] == 10.0
+    assert check["catch_time"] == float(batch.catch_time[0])
+    assert check["max_abs_theta"] == pytest.approx(float(batch.max_abs_theta[0]), rel=1e-12)
+    assert main(["codegen", "--balance-only", "--out", str(tmp_path / "b"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["swingup_check"] is None

@@ -14,7 +14,9 @@ import math
 import numpy as np
 
 from qubegen.controller.spec import FLAG_BALANCING, FLAG_FAULT
+from qubegen.sim.closed_loop import closed_loop, plant_for
 from qubegen.sim.sil_whole import BALANCED_DEG
+from qubegen.sim.simulate import HANGING, SimOptions
 
 
 @dataclass(frozen=True)
@@ -73,3 +75,17 @@ def catch_metrics(result, arm_limit):
     return CatchMetrics(catch_time=catch, final_deviation_deg=final_deg, fault_time=fault,
                         max_voltage=float(np.max(np.abs(result.u[:n]))) if n else 0.0,
                         max_abs_theta=max_theta, success=bool(success))
+
+
+def nominal_swingup(params, variant, spec, seed=0):
+    """:class:`CatchMetrics` of the nominal pendulum swung up by ``spec``'s whole controller.
+
+    The run of ``qubegen simulate --start hanging`` with its defaults: 10 s
+    from hanging at rest, noise and quantization on (noise ``seed``), the
+    Python reference controller on the ``variant`` plant of ``params``. A
+    check for a generated controller, not a robustness claim: a real unit's
+    parameters differ (``qubegen montecarlo --start hanging`` draws them).
+    """
+    options = SimOptions(x0=HANGING, step_size=0.0, seed=seed)
+    result = closed_loop(plant_for(params, variant), spec, options)
+    return catch_metrics(result, spec.supervisor.arm_limit)

@@ -1,0 +1,76 @@
+"""The handler of ``qubegen codegen``: render the C controller, check it, optionally build it.
+
+Before it writes, the gain is checked on the linear model (a closed loop
+that overflows or is unstable is refused). After it writes, the whole
+controller's swing-up is tried on the nominal pendulum (the run of
+``qubegen simulate --start hanging``): an owner who brings a pendulum the
+law cannot bring up hears so before flashing, on stderr, with the way out.
+"""
+import json
+import sys
+
+import numpy as np
+
+from qubegen.commands import complex_pairs, load_model, spec_from_args
+from qubegen.controller.spec import swingup_cap
+from qubegen.errors import QubegenError
+
+
+def cmd_codegen(args):
+    """``qubegen codegen``: render (and optionally build) the C controller of a design."""
+    from qubegen.codegen.render import render_controller
+    from qubegen.sim.catch import nominal_swingup
+    params, lin = load_model(args)
+    spec = spec_from_args(args, params, lin)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is refused just below
+        closed_loop = lin.A - lin.B @ np.array(spec.K)[None, :]
+    if not np.all(np.isfinite(closed_loop)):
+        raise QubegenError(f"K: expected gains whose closed loop A - BK is finite, got "
+                           f"K = {list(spec.K)} (A - BK overflows double precision)")
+    poles = np.linalg.eigvals(closed_loop)
+    if max(poles.real) >= 0 and not args.allow_unstable:
+        raise QubegenError(
+            "K: the closed loop A - BK is unstable on the linear model (poles "
+            + ", ".join(f"{z:.4g}" for z in poles)
+            + "); pass --allow-unstable to generate it anyway")
+    real = "float" if args.float else "double"
+    paths = render_controller(spec, args.out, real)
+    built = None
+    if args.build:
+        from qubegen.codegen.build import build_controller
+        built = build_controller(spec, real).__file__
+    check = None if spec.supervisor is None else nominal_swingup(params, lin.variant, spec)
+    if args.json:
+        print(json.dumps({"files": [str(p) for p in paths], "K": list(spec.K), "real": real,
+                          "closed_loop_poles": complex_pairs(poles), "built": built,
+                          "swingup_check": None if check is None else
+                          {**check.to_dict(), "swingup_v_max": swingup_cap(spec)}}, indent=2))
+        return 0
+    for path in paths:
+        print(f"wrote {path}")
+    print("K = [" + ", ".join(f"{k:.6g}" for k in spec.K) + f"] ({real}), u = -K (x - x_r)")
+    if built:
+        print(f"built {built} (gcc -std=c99 -Wall -Wextra -Werror)")
+    if check is not None:
+        ok, text = swingup_check_text(check, params, swingup_cap(spec))
+        print(text, file=sys.stdout if ok else sys.stderr)
+    return 0
+
+
+def swingup_check_text(catch, params, cap):
+    """One line on the nominal run from hanging, and whether it succeeded: ``(ok, text)``."""
+    run = f"swing-up check (nominal {params.name}, 10 s from hanging, noise and quantization)"
+    if catch.success:
+        return True, (f"{run}: caught at {catch.catch_time:.3g} s, "
+                      f"{catch.final_deviation_deg:.2g} deg from upright at the end, "
+                      f"peak |theta| {catch.max_abs_theta:.3g} rad")
+    if catch.catch_time != catch.catch_time and catch.fault_time != catch.fault_time:  # nan
+        return False, (f"warning: {run}: never caught at the {cap:g} V swing-up cap. The law may "
+                       "be too weak for this pendulum; a higher --swingup-v-max may bring it up, "
+                       "at a risk to the arm (README: the 24 cm pendulum); check with qubegen "
+                       "montecarlo --start hanging before flashing")
+    what = (f"a fault latched at {catch.fault_time:.3g} s" if catch.fault_time == catch.fault_time
+            else f"caught at {catch.catch_time:.3g} s, "
+                 f"{catch.final_deviation_deg:.3g} deg from upright at the end")
+    return False, (f"warning: {run}: {what}; see it with qubegen simulate --start hanging "
+                   "--plot DIR before flashing")

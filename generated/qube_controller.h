@@ -101,6 +101,21 @@
  * refuse a theta_ref beyond the arm limit (balancing there latches
  * QUBE_FAULT_ARM_LIMIT); or recover from a fault by itself.
  *
+ * Signs and set-up (check them before the first run, with the motor
+ * unpowered and then at a small voltage: the gains assume them, and a
+ * wrong sign turns the balance loop into positive feedback at up to
+ * QUBE_V_MAX):
+ *   - theta: a positive voltage turns the arm towards positive theta.
+ *   - alpha: with the pendulum hanging, a quick positive turn of the arm
+ *     makes alpha read negative (the pendulum lags behind); if it reads
+ *     positive, negate the pendulum encoder (this alpha is opposite to the
+ *     paper's eq (19)).
+ *   - Power up with the arm at the centre of its travel and the pendulum
+ *     hanging still: both angles count from there (alpha = 0 hanging).
+ *   - Call qube_ctrl_step() exactly once every QUBE_TS, and
+ *     qube_ctrl_init() again after any pause: the filters and counts
+ *     assume that period, and nothing here watches the call rate.
+ *
  * Bad input and recovery (the controller never locks itself out, except
  * by a latched fault, which qube_ctrl_init() clears):
  *   - A sample with |theta|, |alpha| or |theta_ref| > QUBE_ANGLE_LIMIT, or

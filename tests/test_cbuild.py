@@ -258,8 +258,8 @@ def test_only_prefixed_symbols_no_data_no_io(generated, name, real, tmp_path):
         else:
             defined.append((fields[1], fields[2]))
     exported = {symbol for kind, symbol in defined if kind.isupper()}
-    api = {"qube_ctrl_init", "qube_ctrl_step", "qube_ctrl_status"}
-    assert exported == (api | {"qube_ctrl_fault"} if name == "whole" else api)
+    # one API for both: the balance-only controller's qube_ctrl_fault returns 0
+    assert exported == {"qube_ctrl_init", "qube_ctrl_step", "qube_ctrl_status", "qube_ctrl_fault"}
     assert {kind for kind, _ in defined} <= {"T", "t"}  # code only: no globals, no statics
     # no heap, no I/O: C99 <math.h> only (the compiler may pair sin and cos of
     # one angle into glibc's sincos, which gives the same bits)
@@ -273,7 +273,7 @@ FUZZ_DRIVER = r"""
 #include "qube_controller.h"
 
 #define MAX_VALUES 64
-#ifdef QUBE_CTRL_FAULT
+#ifdef QUBE_MODE_NONE
 #define WHOLE 1 /* the whole controller: its statuses, and a latched fault is no lockout */
 #else
 #define WHOLE 0
@@ -304,6 +304,8 @@ static int valid(const qube_ctrl_t *c, qube_real_t u, qube_real_t th, qube_real_
         && s != (QUBE_CTRL_BALANCING | QUBE_CTRL_SATURATED))
         return 0;
     if ((s == QUBE_CTRL_BAD_INPUT || s == QUBE_CTRL_OUT_OF_WINDOW) && u != 0)
+        return 0;
+    if (qube_ctrl_fault(c) != 0u) /* the whole controller's API; no fault latches here */
         return 0;
 #endif
     return 1;
@@ -395,13 +397,15 @@ def test_sanitizers_run_the_fuzz_corpus_clean(generated, name, real, tmp_path):
     assert result.stderr == ""
 
 
+@pytest.mark.parametrize("name", ["tustin", "whole"])
 @pytest.mark.parametrize("real", ["double", "float"])
-def test_example_compiles_against_generated_header(generated, real, tmp_path):
-    header, source = generated["tustin", real]
+def test_example_compiles_against_generated_header(generated, name, real, tmp_path):
+    # one example for both controllers (the same API); -O2 for gcc's flow warnings
+    header, source = generated[name, real]
     example = REPO / "examples" / "qube_loop.c"
     gcc("-std=c99", "-Wall", "-Wextra", "-Werror", "-I", header.parent, "-c", example,
         "-o", tmp_path / "loop.o")
-    gcc(*STRICT, "-I", header.parent, example, source, "-lm", "-o", tmp_path / "loop")
+    gcc(*STRICT, "-O2", "-I", header.parent, example, source, "-lm", "-o", tmp_path / "loop")
 
 
 def test_c_literal_values_reach_the_build(controllers):

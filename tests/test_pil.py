@@ -36,6 +36,7 @@ import pytest
 
 from qubegen.codegen.build import CController
 from qubegen.codegen.render import render_controller
+from qubegen.controller.from_design import balance_only
 from qubegen.controller.spec import FAULT_ARM_LIMIT, FAULT_SENSOR, FAULT_STALL, FLAG_SWINGING
 from qubegen.pil.corpus import default_loop, hostile_samples, swingup_sequences
 from qubegen.pil.cost import (SOFT_DOUBLE, call_graph, double_precision_uses, stack_usage,
@@ -313,13 +314,15 @@ def test_the_harness_runs_only_the_controller_it_was_built_with(build_dir, loop)
 
 # ---- the firmware examples -------------------------------------------------
 
+@pytest.mark.parametrize("whole", [True, False], ids=["whole", "balance-only"])
 @pytest.mark.parametrize("target", ["cortex-m4f", "atmega328p"])
-def test_the_firmware_examples_build(tmp_path, loop, target):
+def test_the_firmware_examples_build(tmp_path, loop, target, whole):
+    # the examples use the whole API (the fault latch) and build against either controller
     needs(target)
     if shutil.which("make") is None:
         pytest.skip("make not found: apt-get install make")
     controller = tmp_path / "float"
-    render_controller(loop[1], controller, "float")
+    render_controller(loop[1] if whole else balance_only(loop[1]), controller, "float")
     out = tmp_path / "elf"
     proc = subprocess.run(["make", "-C", str(EXAMPLES), target, f"CONTROLLER={controller}",
                            f"OUT={out}"], capture_output=True, text=True)

@@ -372,16 +372,25 @@ def test_the_header_documents_every_mode_bit_and_constant(real):
                  "QUBE_CATCH_WINDOW (",
                  "unsigned qube_ctrl_fault(const qube_ctrl_t c);",
                  "What this controller does not do", "the balance-only controller, bit for bit",
-                 "qube_ctrl_init() clears"):
+                 "qube_ctrl_init() clears", "Signs and set-up",
+                 "a positive voltage turns the arm towards positive theta"):
         assert name in text, name
     for field in ("W", "E_kick", "inv_tau", "n_relax", "k_up"):
         assert f"#define QUBE_LAW_{field.upper()} (" in header
     assert "QUBE_CTRL_OUT_OF_WINDOW 2u" in header  # defined, never set
 
 
-def test_balance_only_rendering_has_none_of_it():
+def test_balance_only_rendering_has_the_api_but_none_of_the_law():
+    # one firmware builds against either controller: the same functions and bits, the
+    # whole controller's never set here; but no law, no modes and no supervisor
     header, source = (text for _, text in render_texts(BALANCE))
-    for word in ("SWINGING", "FAULT", "qube_ctrl_fault", "QUBE_LAW_", "sin(", "cos("):
+    for name in ("#define QUBE_CTRL_SWINGING 16u", "#define QUBE_CTRL_FAULT 32u",
+                 "#define QUBE_FAULT_ARM_LIMIT 1u", "#define QUBE_FAULT_STALL 2u",
+                 "#define QUBE_FAULT_SENSOR 4u", "unsigned qube_ctrl_fault(const qube_ctrl_t *c);",
+                 "What this controller does not do: swing the pendulum up",
+                 "Signs and set-up", "makes alpha read negative"):
+        assert name in header, name
+    for word in ("QUBE_LAW_", "QUBE_MODE_", "QUBE_ARM_LIMIT", "QUBE_STALL", "sin(", "cos("):
         assert word not in header + source, word
 
 

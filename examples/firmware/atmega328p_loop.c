@@ -4,12 +4,15 @@
  * F_CPU / 64 and matches every 250 counts, 1 ms; the loop waits for the
  * compare flag, clears it, takes one sample (qube_platform.h: ENCODER
  * READ, step, MOTOR WRITE) and checks that the flag has not come again
- * meanwhile (an overrun).
+ * meanwhile. It stops (0 V, amplifier off) on a latched fault and on a
+ * missed deadline: the controller's filters and counts assume exactly
+ * QUBE_TS per step.
  *
- * Build (see Makefile): avr-gcc -mmcu=atmega328p -std=c99 -O2 with the
- * float controller (qubegen codegen --float; avr-gcc's double is a float
- * too). Measured by `make pil`, its worst step is under a quarter of the
- * 16,000 cycles of a millisecond.
+ * Use the balance-only float controller here (qubegen codegen --float
+ * --balance-only; avr-gcc's double is a float too): `make pil` measures its
+ * worst step at a quarter of the 16,000 cycles of a millisecond. The whole
+ * controller's swing-up steps take 1.6 ms on this chip, so with it this
+ * loop stops at the first swing-up sample.
  */
 #include <avr/io.h>
 
@@ -23,7 +26,6 @@
 int main(void)
 {
     static qube_ctrl_t controller;
-    unsigned long sample = 0ul;
 
     qube_ctrl_init(&controller);
     TCCR1A = 0u;
@@ -33,9 +35,15 @@ int main(void)
         while (!(TIFR1 & (1u << OCF1A))) {
         }
         TIFR1 = (uint8_t)(1u << OCF1A); /* cleared by writing 1 */
-        qube_sample(&controller, sample++);
-        if (TIFR1 & (1u << OCF1A)) {
-            platform_report_overrun(); /* the next tick came during the step */
+        if (qube_sample(&controller)) {
+            break; /* a latched fault: stopped */
         }
+        if (TIFR1 & (1u << OCF1A)) {
+            qube_stop(0u); /* the next tick came during the step */
+            break;
+        }
+    }
+    TCCR1B = 0u; /* stopped until reset */
+    for (;;) {
     }
 }

@@ -3,8 +3,9 @@
  * compare-match interrupt at 1 kHz on an ATmega328P at 16 MHz: the
  * interrupt takes one sample (qube_platform.h: ENCODER READ, step, MOTOR
  * WRITE); main() sleeps (idle mode) between ticks. The interrupt runs with
- * interrupts off, so keep other handlers short: the step's worst case is
- * measured by `make pil`.
+ * interrupts off, so keep other handlers short. On a latched fault or a
+ * missed deadline the handler stops the motor and the timer for good.
+ * Use the balance-only float controller (see atmega328p_loop.c).
  *
  * Build: as atmega328p_loop.c (see Makefile).
  */
@@ -20,14 +21,14 @@
 #endif
 
 static qube_ctrl_t controller;
-static volatile unsigned long sample;
 
 ISR(TIMER1_COMPA_vect)
 {
-    qube_sample(&controller, sample);
-    sample = sample + 1ul;
-    if (TIFR1 & (1u << OCF1A)) {
-        platform_report_overrun(); /* the next tick came during the step */
+    if (qube_sample(&controller)) {
+        TIMSK1 = 0u; /* a latched fault: stopped, no more ticks */
+    } else if (TIFR1 & (1u << OCF1A)) {
+        TIMSK1 = 0u; /* the next tick came during the step */
+        qube_stop(0u);
     }
 }
 

@@ -3,12 +3,15 @@
  * Cortex-M4F. SysTick counts the core clock down from CPU_HZ / 1000 and
  * sets its COUNTFLAG every millisecond; the loop waits for the flag, takes
  * one sample (qube_platform.h: ENCODER READ, step, MOTOR WRITE) and checks
- * that the flag has not come again meanwhile (an overrun).
+ * that the flag has not come again meanwhile. It stops (0 V, amplifier
+ * off) on a latched fault and on a missed deadline: the controller's
+ * filters and counts assume exactly QUBE_TS per step.
  *
  * Build (see Makefile): arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb
  *   -mfpu=fpv4-sp-d16 -mfloat-abi=hard -std=c99 -O2 -ffp-contract=off with
  *   the float controller (qubegen codegen --float): measured by
- *   `make pil`, its worst step is a few hundred instructions.
+ *   `make pil`, the whole controller's worst step is under a thousand
+ *   instructions.
  */
 #include <stdint.h>
 
@@ -29,7 +32,6 @@
 int main(void)
 {
     static qube_ctrl_t controller;
-    unsigned long sample = 0ul;
 
     qube_ctrl_init(&controller);
     SYST_RVR = CPU_HZ / 1000u - 1u; /* QUBE_TS = 1 ms */
@@ -38,9 +40,15 @@ int main(void)
     for (;;) {
         while (!(SYST_CSR & SYST_CSR_COUNTFLAG)) {
         }
-        qube_sample(&controller, sample++);
-        if (SYST_CSR & SYST_CSR_COUNTFLAG) {
-            platform_report_overrun(); /* the next tick came during the step */
+        if (qube_sample(&controller)) {
+            break; /* a latched fault: stopped */
         }
+        if (SYST_CSR & SYST_CSR_COUNTFLAG) {
+            qube_stop(0u); /* the next tick came during the step */
+            break;
+        }
+    }
+    for (;;) {
+        __asm__ volatile("wfi"); /* stopped until reset */
     }
 }

@@ -3,7 +3,9 @@
  * interrupt at 1 kHz on a Cortex-M4F: the handler takes one sample
  * (qube_platform.h: ENCODER READ, step, MOTOR WRITE); main() sleeps in WFI
  * between ticks. The core stacks the FPU registers for the handler itself
- * (lazy stacking, on by default), so the float step may run in it.
+ * (lazy stacking, on by default), so the float step may run in it. On a
+ * latched fault or a missed deadline the handler stops the motor and
+ * SysTick for good.
  *
  * Build: as cortex_m4f_loop.c (see Makefile).
  */
@@ -26,16 +28,16 @@
 #define ICSR_PENDSTSET (1u << 26) /* SysTick pending again: an overrun */
 
 static qube_ctrl_t controller;
-static volatile unsigned long sample;
 
 void SysTick_Handler(void);
 
 void SysTick_Handler(void)
 {
-    qube_sample(&controller, sample);
-    sample = sample + 1ul;
-    if (ICSR & ICSR_PENDSTSET) {
-        platform_report_overrun();
+    if (qube_sample(&controller)) {
+        SYST_CSR = 0u; /* a latched fault: stopped, no more ticks */
+    } else if (ICSR & ICSR_PENDSTSET) {
+        SYST_CSR = 0u; /* the next tick came during the step */
+        qube_stop(0u);
     }
 }
 

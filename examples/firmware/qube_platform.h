@@ -1,15 +1,25 @@
 /*
- * qube_platform.h: the four places every port of the controller fills in,
+ * qube_platform.h: the places every port of the controller fills in,
  * shared by the firmware examples. Each is a stub marked PLATFORM: replace
  * its body with your board's code (quadrature decoder or SPI to the
- * QUBE-Servo 2, PWM and direction to the amplifier).
+ * QUBE-Servo 2, PWM and direction to the amplifier, its enable line).
+ *
+ * Works with either generated controller: the whole one (swing-up, catch,
+ * balance, latched faults; the default of qubegen codegen) and the
+ * balance-only one (--balance-only), which have the same functions and bits.
  *
  * Angles are computed in qube_real_t only (no double constant at run
  * time): on a Cortex-M4F a stray double costs a software call per
  * operation; on the AVR double and float are the same 4 bytes.
+ *
+ * Before the first run, check the directions with the motor unpowered
+ * (qube_controller.h, "Signs"): the gains assume them, and a wrong sign
+ * turns the balance loop into positive feedback at up to QUBE_V_MAX.
  */
 #ifndef QUBE_PLATFORM_H
 #define QUBE_PLATFORM_H
+
+#include <math.h>
 
 #include "qube_controller.h"
 
@@ -17,20 +27,25 @@
  * folded at compile time into a qube_real_t. A float holds every count
  * exactly up to 2^24 counts (8,192 turns). */
 #define QUBE_RAD_PER_COUNT ((qube_real_t)(6.283185307179586 / 2048.0))
-/* The reference steps from 0 to pi/2 rad after this many samples (5 s). */
-#define QUBE_REFERENCE_STEP_SAMPLE 5000ul
+/* The arm's reference, rad: 0 holds the arm where it was at power-up. */
+#define QUBE_ARM_REFERENCE ((qube_real_t)0)
 
-/* PLATFORM, ENCODER READ: arm encoder counts since power-up (not wrapped). */
-static inline long platform_read_arm_counts(void)
+/* PLATFORM, ENCODER READ: the arm encoder's counts since power-up (not
+ * wrapped) into *counts; return 0 if the read failed (a bus error, a
+ * decoder fault). Power up with the arm at the centre of its travel. */
+static inline int platform_read_arm_counts(long *counts)
 {
-    return 0L;
+    *counts = 0L;
+    return 1;
 }
 
-/* PLATFORM, ENCODER READ: pendulum encoder counts since power-up, which
- * must be with the pendulum hanging (alpha = 0 hanging); not wrapped. */
-static inline long platform_read_pendulum_counts(void)
+/* PLATFORM, ENCODER READ: the pendulum encoder's counts since power-up,
+ * which must be with the pendulum hanging still (alpha = 0 hanging), not
+ * wrapped; return 0 if the read failed. */
+static inline int platform_read_pendulum_counts(long *counts)
 {
-    return 0L;
+    *counts = 0L;
+    return 1;
 }
 
 /* PLATFORM, MOTOR WRITE: apply the voltage (V, |volts| <= QUBE_V_MAX) to
@@ -40,32 +55,62 @@ static inline void platform_write_motor_voltage(qube_real_t volts)
     (void)volts;
 }
 
-/* PLATFORM: a missed deadline (the step ran past the next tick). */
-static inline void platform_report_overrun(void)
+/* PLATFORM: switch the amplifier off (its enable line), so that a stopped
+ * controller cannot drive the motor whatever the PWM pins do. */
+static inline void platform_disable_amplifier(void)
 {
 }
 
-/* One sample: read, step, write. Shared by the loop and the timer variants. */
-static inline void qube_sample(qube_ctrl_t *controller, unsigned long sample)
+/* PLATFORM: tell the user why the loop stopped (an LED, a serial line):
+ * the QUBE_FAULT_* bits of a latched fault, or 0 for a missed deadline. */
+static inline void platform_report_stop(unsigned fault)
 {
+    (void)fault;
+}
+
+/* Stop for good: 0 V, the amplifier off, the reason reported. The
+ * controller stays stopped until the board is reset: power it up again with
+ * the arm centred and the pendulum hanging still (the encoders count from
+ * power-up; qube_ctrl_init() alone would not re-centre them). */
+static inline void qube_stop(unsigned fault)
+{
+    platform_write_motor_voltage((qube_real_t)0);
+    platform_disable_amplifier();
+    platform_report_stop(fault);
+}
+
+/* One sample: read, step, write. Returns 1 once the controller has
+ * latched a fault (qube_stop has then been called), else 0. */
+static inline int qube_sample(qube_ctrl_t *controller)
+{
+    long arm;
+    long pendulum;
     qube_real_t theta;
     qube_real_t alpha;
-    qube_real_t theta_ref;
     qube_real_t volts;
 
-    /* ---- ENCODER READ ---- */
-    theta = (qube_real_t)platform_read_arm_counts() * QUBE_RAD_PER_COUNT;
-    alpha = (qube_real_t)platform_read_pendulum_counts() * QUBE_RAD_PER_COUNT;
+    /* ---- ENCODER READ: a failed read goes in as NaN, a bad sample: 0 V
+     * on it, and in the whole controller QUBE_SENSOR_SAMPLES of them in a
+     * row latch QUBE_FAULT_SENSOR ---- */
+    theta = platform_read_arm_counts(&arm) ? (qube_real_t)arm * QUBE_RAD_PER_COUNT
+                                            : (qube_real_t)NAN;
+    alpha = platform_read_pendulum_counts(&pendulum)
+                ? (qube_real_t)pendulum * QUBE_RAD_PER_COUNT : (qube_real_t)NAN;
 
-    theta_ref = sample < QUBE_REFERENCE_STEP_SAMPLE ? (qube_real_t)0
-                                                    : (qube_real_t)1.5707963267948966;
-    volts = qube_ctrl_step(controller, theta, alpha, theta_ref);
-    /* qube_ctrl_status(controller) says why volts is 0 V outside balance:
-     * QUBE_CTRL_OUT_OF_WINDOW (a swing-up controller takes over there) or
-     * QUBE_CTRL_BAD_INPUT (a sensor fault). */
+    volts = qube_ctrl_step(controller, theta, alpha, QUBE_ARM_REFERENCE);
 
     /* ---- MOTOR WRITE ---- */
     platform_write_motor_voltage(volts);
+    /* QUBE_CTRL_FAULT: the whole controller latched a fault (arm limit,
+     * stall or sensor loss); it outputs 0 V until qube_ctrl_init(). Stop
+     * here rather than re-initialise: the cause needs a person. The other
+     * statuses need nothing (the balance-only controller also gives 0 V
+     * with QUBE_CTRL_OUT_OF_WINDOW, outside its window). */
+    if (qube_ctrl_status(controller) & QUBE_CTRL_FAULT) {
+        qube_stop(qube_ctrl_fault(controller));
+        return 1;
+    }
+    return 0;
 }
 
 #endif /* QUBE_PLATFORM_H */

@@ -55,11 +55,11 @@ void qube_ctrl_init(qube_ctrl_t *c);
 qube_real_t qube_ctrl_step(qube_ctrl_t *c, qube_real_t theta, qube_real_t alpha,
                            qube_real_t theta_ref);
 unsigned qube_ctrl_status(const qube_ctrl_t *c);
+unsigned qube_ctrl_fault(const qube_ctrl_t *c);
 void qubegen_step_many(qube_ctrl_t *c, const qube_real_t *theta,
                        const qube_real_t *alpha, const qube_real_t *theta_ref,
                        size_t n, qube_real_t *u, unsigned *flags);
 """
-_CDEF_WHOLE = "unsigned qube_ctrl_fault(const qube_ctrl_t *c);\n"  # a spec with a supervisor
 
 # Test/batch helper compiled into the extension only, not into the
 # generated controller: steps a whole sequence without crossing into Python.
@@ -109,8 +109,7 @@ def build_controller(spec, real="double", build_dir=None):
         (the message carries the compiler's output).
     """
     files = dict(render_texts(spec, real))  # validates spec and real
-    cdef = _CDEF.format(real=real) + (_CDEF_WHOLE if spec.supervisor is not None else "")
-    return cached_cffi_module(f"_qube_ctrl_{real}", files, cdef,
+    return cached_cffi_module(f"_qube_ctrl_{real}", files, _CDEF.format(real=real),
                               _WRAPPER_SOURCE, ["qube_controller.c"], build_dir)
 
 
@@ -297,8 +296,8 @@ class CController:
 
     @property
     def fault(self):
-        """int: ``qube_ctrl_fault``, the latched ``FAULT_*`` bit (0 balance-only)."""
-        return 0 if self.spec.supervisor is None else int(self._lib.qube_ctrl_fault(self._state))
+        """int: ``qube_ctrl_fault``, the latched ``FAULT_*`` bit (always 0 balance-only)."""
+        return int(self._lib.qube_ctrl_fault(self._state))
 
     def step(self, theta, alpha, theta_ref):
         """``qube_ctrl_step``: one sample (rad, rad, rad) -> motor voltage (V)."""

@@ -1,8 +1,10 @@
 """Render the C controller from the Jinja2 templates in ``templates/``.
 
 A spec with a supervisor renders the whole controller (swing-up, catch,
-balance, faults); without one the balance-only controller, byte for byte as
-before the supervisor existed.
+balance, faults); without one the balance-only controller, whose header
+also defines the whole controller's status and fault bits (never set) and
+whose ``qube_ctrl_fault`` returns 0, so that one firmware builds against
+either.
 
 One template per output file (``qube_controller.h.j2`` -> ``qube_controller.h``,
 ``qube_controller.c.j2`` -> ``qube_controller.c``) and one context builder per

@@ -144,7 +144,7 @@ def loop_header_context():
     return {"nx": NX, "n_plant_params": N_PARAMS}
 
 
-def loop_source_context(n_params, lanes=1, whole=False):
+def loop_source_context(n_params, lanes=1):
     """Context of ``qube_sil_loop.c.j2``.
 
     Parameters
@@ -156,14 +156,11 @@ def loop_source_context(n_params, lanes=1, whole=False):
         Runs the plant integrates at once: 1, or
         :data:`qubegen.sim.lanes.LANES` with the four-lane unit (a
         parametric plant only).
-    whole : bool
-        The controller is the whole controller (a spec with a supervisor):
-        the loop records its catch and its fault.
 
     Returns
     -------
     dict
-        ``n_params``, ``n_plant_params``, ``nx``, ``whole`` (1 or 0),
+        ``n_params``, ``n_plant_params``, ``nx``,
         ``period_function`` (the CasADi function), ``plant_header`` (its header) and the double
         literals ``pi`` and ``two_pi`` (:func:`qubegen.codegen.cformat.c_literal`).
 
@@ -177,19 +174,18 @@ def loop_source_context(n_params, lanes=1, whole=False):
     if lanes not in (1, LANES) or (lanes > 1 and n_params == 0):
         raise CodegenError(f"lanes: expected 1, or {LANES} for a parametric plant, got {lanes!r}")
     return {"n_params": n_params, "n_plant_params": N_PARAMS, "nx": NX, "lanes": lanes,
-            "whole": 1 if whole else 0,
             "lanes_header": LANES_HEADER,
             "period_function": PERIOD_FUNCTION, "plant_header": PLANT_HEADER,
             "pi": c_literal(math.pi, name="pi"),
             "two_pi": c_literal(2.0 * math.pi, name="2 pi")}
 
 
-def render_loop_texts(n_params, lanes=1, whole=False):
+def render_loop_texts(n_params, lanes=1):
     """Render the wrapper unit, the loop header and the loop source in memory.
 
     Parameters
     ----------
-    n_params, lanes, whole
+    n_params, lanes
         As for :func:`loop_source_context`.
 
     Returns
@@ -199,7 +195,7 @@ def render_loop_texts(n_params, lanes=1, whole=False):
         of :data:`OUTPUTS`.
     """
     contexts = {"qube_sil_loop.h": loop_header_context(),
-                "qube_sil_loop.c": loop_source_context(n_params, lanes, whole)}
+                "qube_sil_loop.c": loop_source_context(n_params, lanes)}
     env = template_environment()
     texts = {PLANT_UNIT: plant_unit_text()}
     texts.update((filename, env.get_template(template).render(**contexts[filename]))
@@ -246,7 +242,7 @@ def sil_sources(F, spec, real, n_params, lanes=1):
     """
     files = dict(render_texts(spec, real))
     files.update(plant_texts(F))
-    files.update(render_loop_texts(n_params, lanes, spec.supervisor is not None))
+    files.update(render_loop_texts(n_params, lanes))
     if lanes > 1:
         files.update(render_lanes_texts(F))
     return files

@@ -155,6 +155,7 @@ def cmd_simulate(args):
     requirement."""
     from qubegen.sim.metrics import check_requirements, step_metrics
     from qubegen.sim.simulate import SimOptions
+    from qubegen.controller.reference import ReferenceController
     from qubegen.sim.closed_loop import closed_loop, plant_for
     params, lin = load_model(args)
     spec = spec_from_args(args, params, lin)
@@ -164,9 +165,10 @@ def cmd_simulate(args):
                          quantize=args.quantize, seed=args.seed, **_plant_options(args))
     plant = plant_for(_plant_parameters(args, params), lin.variant, lin if args.linear else None,
                       arm_torque=_torque(args.arm_torque, "--arm-torque"))
-    result = closed_loop(plant, spec, options)
+    controller = ReferenceController(spec)
+    result = closed_loop(plant, spec, options, controller)
     if args.start == "hanging":
-        return _report_swingup(args, params, lin, spec, result)
+        return _report_swingup(args, params, lin, spec, result, controller.fault)
     metrics = step_metrics(result)
     requirements = check_requirements(metrics)
     passed = all(c["pass"] for c in requirements.values())
@@ -194,7 +196,7 @@ def cmd_simulate(args):
     return 0 if passed else 1
 
 
-def _report_swingup(args, params, lin, spec, result):
+def _report_swingup(args, params, lin, spec, result, fault_bits):
     """``simulate --start hanging``: the catch, not the step; exit 1 unless it succeeded."""
     from qubegen.controller.spec import swingup_cap
     from qubegen.sim.catch import catch_metrics
@@ -203,7 +205,7 @@ def _report_swingup(args, params, lin, spec, result):
                            "gain (a given --K); design one with --method/--Q/--R instead")
     if args.csv:
         result.to_csv(args.csv)
-    catch = catch_metrics(result, spec.supervisor.arm_limit)
+    catch = catch_metrics(result, spec.supervisor.arm_limit, fault_bits)
     cap = swingup_cap(spec)  # the owner's --swingup-v-max, or the default
     out = sys.stderr if args.csv is not None and _is_stdout(args.csv) else sys.stdout
     if args.json:
@@ -219,8 +221,9 @@ def _report_swingup(args, params, lin, spec, result):
             value = getattr(catch, key)
             print(f"  {key:22s} {'-' if not math.isfinite(value) else f'{value:.4g} {unit}'}",
                   file=out)
-        print(f"  result: {'PASS' if catch.success else 'FAIL'} (caught, within 3 deg at the end, "
-              "no fault, arm within its limit)", file=out)
+        verdict = ("PASS (caught, within 3 deg at the end, no fault, arm within its limit)"
+                   if catch.success else f"FAIL ({'; '.join(catch.failures())})")
+        print(f"  result: {verdict}", file=out)
     return 0 if catch.success else 1
 
 

@@ -65,12 +65,10 @@ def swingup_check_text(catch, params, cap):
                       f"{catch.final_deviation_deg:.2g} deg from upright at the end, "
                       f"peak |theta| {catch.max_abs_theta:.3g} rad")
     if catch.catch_time != catch.catch_time and catch.fault_time != catch.fault_time:  # nan
-        return False, (f"warning: {run}: never caught at the {cap:g} V swing-up cap. The law may "
-                       "be too weak for this pendulum; a higher --swingup-v-max may bring it up, "
-                       "at a risk to the arm (README: the 24 cm pendulum); check with qubegen "
+        return False, (f"warning: {run}: never caught at the {cap:g} V swing-up cap (it ended "
+                       f"{catch.final_deviation_deg:.3g} deg from upright). The law may be too "
+                       "weak for this pendulum; a higher --swingup-v-max may bring it up, at a "
+                       "risk to the arm (README: the 24 cm pendulum); check with qubegen "
                        "montecarlo --start hanging before flashing")
-    what = (f"a fault latched at {catch.fault_time:.3g} s" if catch.fault_time == catch.fault_time
-            else f"caught at {catch.catch_time:.3g} s, "
-                 f"{catch.final_deviation_deg:.3g} deg from upright at the end")
-    return False, (f"warning: {run}: {what}; see it with qubegen simulate --start hanging "
-                   "--plot DIR before flashing")
+    return False, (f"warning: {run}: {'; '.join(catch.failures())}; see it with qubegen "
+                   "simulate --start hanging --plot DIR before flashing")

@@ -250,16 +250,16 @@ class _Pipeline:
             return "a given K is balance-only: no swing-up"
         from qubegen.sim.catch import catch_metrics
         from qubegen.sim.simulate import HANGING
-        sim = simulate(self.plant, ReferenceController(spec),
-                       SimOptions(x0=HANGING, step_size=0.0))
-        catch = catch_metrics(sim, spec.supervisor.arm_limit)
+        controller = ReferenceController(spec)
+        sim = simulate(self.plant, controller, SimOptions(x0=HANGING, step_size=0.0))
+        catch = catch_metrics(sim, spec.supervisor.arm_limit, controller.fault)
         r.swingup = (sim, catch)
         self._swingup_figure(sim, catch)
         note = (f"caught at {catch.catch_time:.3g} s, {catch.final_deviation_deg:.2g} deg at "
                 f"10 s, |V| <= {catch.max_voltage:.3g} V, |theta| <= {catch.max_abs_theta:.3g} rad")
         if catch.success:
             return note
-        return ("FAIL", note if catch.catch_time == catch.catch_time else "never caught")
+        return ("FAIL", "; ".join(catch.failures()))
 
     def _swingup_figure(self, sim, catch):
         """swingup.png, and swingup.gif up to a second and a half past the catch."""

@@ -195,3 +195,17 @@ def test_codegen_checks_the_swingup_on_the_nominal_pendulum(capsys, tmp_path):
     assert check["max_abs_theta"] == pytest.approx(float(batch.max_abs_theta[0]), rel=1e-12)
     assert main(["codegen", "--balance-only", "--out", str(tmp_path / "b"), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["swingup_check"] is None
+
+
+def test_a_failed_swingup_says_which_criterion_failed_and_which_fault(capsys):
+    # an arm blocked from the start: the stall fault must latch at QUBE_STALL_TIME (3 s, the
+    # issue's figure) +- 1 sample, and the result must name it rather than list every criterion
+    code, out, _ = run(capsys, "simulate", "--start", "hanging", "--block-arm", "0", "--json")
+    check = json.loads(out)["swingup"]
+    assert code == 1 and check["faults"] == ["stall"] and check["catch_time"] is None
+    assert abs(check["fault_time"] - 3.0) <= 1e-3 + 1e-12
+    code, text, _ = run(capsys, "simulate", "--start", "hanging", "--block-arm", "0")
+    verdict = text.splitlines()[-1]
+    assert verdict.startswith("  result: FAIL (never caught; ended ")
+    assert f"stall fault latched at {check['fault_time']:.4g} s)" in verdict
+    assert "no fault" not in verdict

@@ -41,6 +41,8 @@ FAULT_ARM_LIMIT = 1
 FAULT_STALL = 2
 #: Fault bit: bad samples (not finite or out of bound) for the sensor timeout.
 FAULT_SENSOR = 4
+#: The fault bits by the names the command line and its JSON give them.
+FAULT_NAMES = (("arm_limit", FAULT_ARM_LIMIT), ("stall", FAULT_STALL), ("sensor", FAULT_SENSOR))
 
 DISCRETIZATIONS = ("tustin", "backward_euler")
 

@@ -17,16 +17,13 @@ import math
 
 import numpy as np
 
-from qubegen.controller.spec import FAULT_ARM_LIMIT, FAULT_SENSOR, FAULT_STALL, swingup_cap
+from qubegen.controller.spec import FAULT_NAMES, swingup_cap
 from qubegen.errors import QubegenError
 from qubegen.robust.split import CONNECT_TIMEOUT, check_counts, run_split, split_rows
 from qubegen.sim.batch import perturbed_parameter_sets
 from qubegen.sim.sil import build_sil_parametric, simulate_batch
 from qubegen.sim.sil_whole import BALANCED_DEG, swingup_statistics
 from qubegen.sim.simulate import HANGING, SimOptions
-
-#: The latched fault bits, by the name ``--json`` gives their counts.
-FAULT_KINDS = (("arm_limit", FAULT_ARM_LIMIT), ("stall", FAULT_STALL), ("sensor", FAULT_SENSOR))
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,8 +81,8 @@ class HangingMonteCarloResult:
         return np.degrees(np.abs(final))
 
     def fault_counts(self):
-        """Runs that latched each fault kind (:data:`FAULT_KINDS`)."""
-        return {name: int(np.count_nonzero(self.batch.fault & bit)) for name, bit in FAULT_KINDS}
+        """Runs that latched each fault kind (:data:`qubegen.controller.spec.FAULT_NAMES`)."""
+        return {name: int(np.count_nonzero(self.batch.fault & bit)) for name, bit in FAULT_NAMES}
 
     def to_json(self):
         """A JSON-ready dict; everything but ``split`` depends only on the arguments.

@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from qubegen.controller.spec import FLAG_BALANCING, FLAG_FAULT
+from qubegen.controller.reference import ReferenceController
+from qubegen.controller.spec import FAULT_NAMES, FLAG_BALANCING, FLAG_FAULT
 from qubegen.sim.closed_loop import closed_loop, plant_for
 from qubegen.sim.sil_whole import BALANCED_DEG
 from qubegen.sim.simulate import HANGING, SimOptions
@@ -36,6 +37,11 @@ class CatchMetrics:
     max_abs_theta : float
         Largest ``|theta|``, rad.
     success : bool
+    faults : tuple of str
+        The latched fault's names (:data:`qubegen.controller.spec.FAULT_NAMES`),
+        empty if none latched or none was given.
+    arm_limit : float
+        The supervisor's arm limit the run was judged by, rad.
     """
 
     catch_time: float
@@ -44,6 +50,23 @@ class CatchMetrics:
     max_voltage: float
     max_abs_theta: float
     success: bool
+    faults: tuple
+    arm_limit: float
+
+    def failures(self):
+        """Why the run did not succeed, one phrase per criterion missed (empty on success)."""
+        why = []
+        if self.catch_time != self.catch_time:  # nan
+            why.append("never caught")
+        if not self.final_deviation_deg <= BALANCED_DEG:
+            why.append(f"ended {self.final_deviation_deg:.3g} deg from upright "
+                       f"(more than {BALANCED_DEG:g})")
+        if self.fault_time == self.fault_time:
+            kind = " and ".join(self.faults) + " " if self.faults else ""
+            why.append(f"{kind}fault latched at {self.fault_time:.4g} s")
+        if not self.max_abs_theta <= self.arm_limit:
+            why.append(f"arm reached {self.max_abs_theta:.3g} rad (limit {self.arm_limit:g})")
+        return why
 
     def to_dict(self):
         """JSON-ready: ``nan`` becomes ``None``."""
@@ -56,7 +79,7 @@ def _first_time(result, flag):
     return float(result.t[hits[0]]) if hits.size else math.nan
 
 
-def catch_metrics(result, arm_limit):
+def catch_metrics(result, arm_limit, fault_bits=0):
     """:class:`CatchMetrics` of a :class:`qubegen.sim.simulate.SimResult` from hanging.
 
     Parameters
@@ -64,6 +87,8 @@ def catch_metrics(result, arm_limit):
     result : qubegen.sim.simulate.SimResult
     arm_limit : float
         The supervisor's arm limit, rad.
+    fault_bits : int
+        The controller's latched ``FAULT_*`` bits at the end (named in ``faults``).
     """
     n = result.samples_run
     final = abs(math.remainder(float(result.x[n, 1]) - math.pi, 2.0 * math.pi))
@@ -74,7 +99,9 @@ def catch_metrics(result, arm_limit):
                and max_theta <= arm_limit)
     return CatchMetrics(catch_time=catch, final_deviation_deg=final_deg, fault_time=fault,
                         max_voltage=float(np.max(np.abs(result.u[:n]))) if n else 0.0,
-                        max_abs_theta=max_theta, success=bool(success))
+                        max_abs_theta=max_theta, success=bool(success),
+                        faults=tuple(name for name, bit in FAULT_NAMES if fault_bits & bit),
+                        arm_limit=float(arm_limit))
 
 
 def nominal_swingup(params, variant, spec, seed=0):
@@ -87,5 +114,6 @@ def nominal_swingup(params, variant, spec, seed=0):
     parameters differ (``qubegen montecarlo --start hanging`` draws them).
     """
     options = SimOptions(x0=HANGING, step_size=0.0, seed=seed)
-    result = closed_loop(plant_for(params, variant), spec, options)
-    return catch_metrics(result, spec.supervisor.arm_limit)
+    controller = ReferenceController(spec)
+    result = closed_loop(plant_for(params, variant), spec, options, controller)
+    return catch_metrics(result, spec.supervisor.arm_limit, controller.fault)

@@ -19,7 +19,7 @@ from qubegen.errors import QubegenError
 def cmd_codegen(args):
     """``qubegen codegen``: render (and optionally build) the C controller of a design."""
     from qubegen.codegen.render import render_controller
-    from qubegen.sim.catch import nominal_swingup
+    from qubegen.sim.catch import cap_advice, nominal_swingup
     params, lin = load_model(args)
     spec = spec_from_args(args, params, lin)
     with np.errstate(over="ignore", invalid="ignore"):  # overflow is refused just below
@@ -52,23 +52,23 @@ def cmd_codegen(args):
     if built:
         print(f"built {built} (gcc -std=c99 -Wall -Wextra -Werror)")
     if check is not None:
-        ok, text = swingup_check_text(check, params, swingup_cap(spec))
+        advice = None if check.success else cap_advice(params, lin.variant, spec)
+        ok, text = swingup_check_text(check, params, spec, advice)
         print(text, file=sys.stdout if ok else sys.stderr)
     return 0
 
 
-def swingup_check_text(catch, params, cap):
-    """One line on the nominal run from hanging, and whether it succeeded: ``(ok, text)``."""
-    run = f"swing-up check (nominal {params.name}, 10 s from hanging, noise and quantization)"
+def swingup_check_text(catch, params, spec, advice):
+    """One line on the nominal run from hanging, and whether it succeeded: ``(ok, text)``.
+
+    ``advice`` is :func:`qubegen.sim.catch.cap_advice`'s answer for a failed run.
+    """
+    from qubegen.sim.catch import cap_advice_text
+    run = (f"swing-up check (nominal {params.name}, 10 s from hanging, noise and quantization, "
+           f"swing-up cap {swingup_cap(spec):g} V)")
     if catch.success:
         return True, (f"{run}: caught at {catch.catch_time:.3g} s, "
                       f"{catch.final_deviation_deg:.2g} deg from upright at the end, "
                       f"peak |theta| {catch.max_abs_theta:.3g} rad")
-    if catch.catch_time != catch.catch_time and catch.fault_time != catch.fault_time:  # nan
-        return False, (f"warning: {run}: never caught at the {cap:g} V swing-up cap (it ended "
-                       f"{catch.final_deviation_deg:.3g} deg from upright). The law may be too "
-                       "weak for this pendulum; a higher --swingup-v-max may bring it up, at a "
-                       "risk to the arm (README: the 24 cm pendulum); check with qubegen "
-                       "montecarlo --start hanging before flashing")
-    return False, (f"warning: {run}: {'; '.join(catch.failures())}; see it with qubegen "
-                   "simulate --start hanging --plot DIR before flashing")
+    return False, (f"warning: {run}: {'; '.join(catch.failures())}; "
+                   f"{cap_advice_text(advice, spec)}")

@@ -91,6 +91,7 @@ class PipelineResult:
     files: list = field(default_factory=list)
     removed: list = field(default_factory=list)        # stale files of an earlier run
     swingup: tuple = ()                                # (SimResult, CatchMetrics) from hanging
+    swingup_advice: str = ""                           # a simulated swing-up cap that works
     robustness: object = None                          # RobustnessBrief of the requested design
 
     @property
@@ -259,7 +260,9 @@ class _Pipeline:
                 f"10 s, |V| <= {catch.max_voltage:.3g} V, |theta| <= {catch.max_abs_theta:.3g} rad")
         if catch.success:
             return note
-        return ("FAIL", "; ".join(catch.failures()))
+        from qubegen.sim.catch import cap_advice, cap_advice_text
+        r.swingup_advice = cap_advice_text(cap_advice(self.params, r.variant, spec), spec)
+        return ("FAIL", "; ".join(catch.failures()) + "; " + r.swingup_advice)
 
     def _swingup_figure(self, sim, catch):
         """swingup.png, and swingup.gif up to a second and a half past the catch."""

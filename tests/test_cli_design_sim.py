@@ -170,7 +170,11 @@ def test_a_heavy_pendulum_needs_a_higher_swingup_cap(capsys, tmp_path):
     out, err = capsys.readouterr()
     assert "swing-up check" not in out and (tmp_path / "c10" / "qube_controller.c").is_file()
     assert err.startswith("warning: swing-up check (nominal weak_long, ") and err.count("\n") == 1
-    assert "never caught at the 10 V swing-up cap" in err and "--swingup-v-max" in err
+    assert "swing-up cap 10 V): never caught; " in err
+    assert "--swingup-v-max 11 brings the nominal pendulum up (simulated: caught at " in err
+    # the advice holds: simulate with the advised cap succeeds
+    assert main(["simulate", "--params", str(path), "--start", "hanging", "--swingup-v-max",
+                 "11"]) == 0
 
 
 def test_codegen_checks_the_swingup_on_the_nominal_pendulum(capsys, tmp_path):

@@ -76,6 +76,14 @@ def test_advice_names_only_a_change_that_passes(tmp_path, capsys):
         proc = subprocess.run([sys.executable, "-m", "qubegen", "simulate", "--params",
                                str(params), *flags.split()], capture_output=True, text=True)
         assert proc.returncode == 0, (flags, proc.stdout)
+    swingup = data["swingup"]  # a failed swing-up is advised a cap only if one was seen to work
+    assert swingup["success"] is (swingup["advice"] is None)
+    cap = re.match(r"--swingup-v-max (\S+) brings", swingup["advice"] or "")
+    if cap:
+        proc = subprocess.run([sys.executable, "-m", "qubegen", "simulate", "--params",
+                               str(params), "--start", "hanging", "--swingup-v-max", cap[1]],
+                              capture_output=True, text=True)
+        assert proc.returncode == 0, (cap[1], proc.stdout)
 
 
 def test_advice_on_a_hopeless_pendulum_says_so(tmp_path, capsys):

@@ -85,8 +85,9 @@ def _swingup_text(catch):
 def _swingup_lines(result):
     if not result.swingup:
         return []
+    advice = [f"Advice: {result.swingup_advice}.", ""] if result.swingup_advice else []
     return ["", "## Swing-up from hanging (the whole controller, noise and quantization on)", "",
-            _swingup_text(result.swingup[1]) + ".", "",
+            _swingup_text(result.swingup[1]) + ".", ""] + advice + [
             "![theta, alpha, V and the mode against time](swingup.png)", "",
             "![the pendulum from hanging to balanced (orange: swinging, green: balancing, "
             "red: fault)](swingup.gif)"]
@@ -290,6 +291,8 @@ def result_json(result):
         "advice": {label: {"text": a.text, "flags": a.request.flags() if a.request else None}
                    for label, a in result.advice.items()},
         "robustness": _robustness_json(result.robustness),
+        "swingup": ({**result.swingup[1].to_dict(), "advice": result.swingup_advice or None}
+                    if result.swingup else None),
         "verification": result.verification,
         "paper": result.paper.summary if result.paper is not None else None,
         "files": [str(f) for f in result.files],

@@ -14,10 +14,14 @@ import math
 import numpy as np
 
 from qubegen.controller.reference import ReferenceController
-from qubegen.controller.spec import FAULT_NAMES, FLAG_BALANCING, FLAG_FAULT
+from qubegen.controller.request import with_swingup_cap
+from qubegen.controller.spec import FAULT_NAMES, FLAG_BALANCING, FLAG_FAULT, swingup_cap
 from qubegen.sim.closed_loop import closed_loop, plant_for
 from qubegen.sim.sil_whole import BALANCED_DEG
 from qubegen.sim.simulate import HANGING, SimOptions
+
+#: Swing-up caps (V) tried, in order, when a spec's cap does not swing the nominal pendulum up.
+ADVICE_CAPS = (11.0, 12.0, 13.0, 14.0, 15.0)
 
 
 @dataclass(frozen=True)
@@ -117,3 +121,31 @@ def nominal_swingup(params, variant, spec, seed=0):
     controller = ReferenceController(spec)
     result = closed_loop(plant_for(params, variant), spec, options, controller)
     return catch_metrics(result, spec.supervisor.arm_limit, controller.fault)
+
+
+def cap_advice(params, variant, spec, caps=ADVICE_CAPS):
+    """The lowest cap of ``caps`` above ``spec``'s that swings the nominal pendulum up.
+
+    Each cap is simulated (:func:`nominal_swingup` on ``spec`` with its law
+    derived for that cap) before it is named. Returns ``(cap, CatchMetrics)``,
+    or None if no cap up to ``spec.V_max`` succeeds.
+    """
+    current = swingup_cap(spec)
+    for cap in caps:
+        if current < cap <= spec.V_max:
+            catch = nominal_swingup(params, variant, with_swingup_cap(spec, params, cap))
+            if catch.success:
+                return cap, catch
+    return None
+
+
+def cap_advice_text(advice, spec):
+    """One sentence on :func:`cap_advice`'s answer, for the report and the command line."""
+    if advice is None:
+        return (f"no swing-up cap from {swingup_cap(spec):g} V to V_max = {spec.V_max:g} V "
+                "brings the nominal pendulum up (simulated)")
+    cap, catch = advice
+    return (f"--swingup-v-max {cap:g} brings the nominal pendulum up (simulated: caught at "
+            f"{catch.catch_time:.3g} s, peak |theta| {catch.max_abs_theta:.3g} rad); a higher cap "
+            "costs arm travel after a fault, so check it with qubegen montecarlo --start hanging "
+            f"--swingup-v-max {cap:g} before flashing")

@@ -10,9 +10,9 @@ import argparse
 import os
 import sys
 
-from qubegen.commands import (cmd_all, cmd_analyze, cmd_design, cmd_model, cmd_paper,
-                              cmd_simulate)
+from qubegen.commands import cmd_all, cmd_analyze, cmd_design, cmd_model, cmd_paper
 from qubegen.commands_codegen import cmd_codegen
+from qubegen.commands_simulate import cmd_simulate
 from qubegen.commands_identify import cmd_experiment, cmd_identify
 from qubegen.commands_verify import cmd_montecarlo, cmd_pil, cmd_robustness, cmd_tune
 from qubegen.errors import QubegenError
@@ -70,7 +70,8 @@ def _simulate_flags(p):
     p.add_argument("--seed", type=int, default=0, help="noise seed (default: 0)")
     p.add_argument("--csv", metavar="FILE",
                    help="write the trajectory as CSV ('-': standard output, the text to stderr)")
-    p.add_argument("--plot", metavar="DIR", help="write Figures 3 and 4 as PNG into DIR")
+    p.add_argument("--plot", metavar="DIR",
+                   help="write Figures 3 and 4 (from hanging: swingup.png) as PNG into DIR")
     p.add_argument("--start", choices=("upright", "hanging"), default="upright",
                    help="upright (default), or hanging at rest: the swing-up brings it up")
     p.add_argument("--end-stops", type=float, metavar="DEG",

@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 
-from qubegen.commands import complex_pairs, load_model, spec_from_args
+from qubegen.commands import complex_pairs, folder_flag, load_model, spec_from_args
 from qubegen.controller.spec import swingup_cap
 from qubegen.errors import QubegenError
 
@@ -34,7 +34,7 @@ def cmd_codegen(args):
             + ", ".join(f"{z:.4g}" for z in poles)
             + "); pass --allow-unstable to generate it anyway")
     real = "float" if args.float else "double"
-    paths = render_controller(spec, args.out, real)
+    paths = render_controller(spec, folder_flag(args.out, "--out"), real)
     built = None
     if args.build:
         from qubegen.codegen.build import build_controller

@@ -213,3 +213,11 @@ def test_a_failed_swingup_says_which_criterion_failed_and_which_fault(capsys):
     assert verdict.startswith("  result: FAIL (never caught; ended ")
     assert f"stall fault latched at {check['fault_time']:.4g} s)" in verdict
     assert "no fault" not in verdict
+
+
+def test_simulate_from_hanging_plots_the_swingup(capsys, tmp_path):
+    # the figure codegen's warning points to: theta, alpha, V and the mode, as PNG
+    code, out, _ = run(capsys, "simulate", "--start", "hanging", "--plot", str(tmp_path / "f"))
+    figure = tmp_path / "f" / "swingup.png"
+    assert code == 0 and f"wrote {figure}" in out
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

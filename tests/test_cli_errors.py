@@ -40,9 +40,25 @@ def afile(tmp_path):
     (["codegen", "--swingup-v-max", "-5e-1", "--out", "{tmp}/c"], "got -0.5"),
     (["codegen", "--balance-only", "--swingup-v-max", "12", "--out", "{tmp}/c"],
      "--swingup-v-max: the balance-only controller has no swing-up"),
+    (["codegen", "--out", "{afile}"], "--out: expected a folder, got '{afile}', which is a file"),
+    (["codegen", "--out", "{tmp}/dangling"], "--out: expected a folder, got '{tmp}/dangling', a "
+     "dangling symbolic link"),
+    (["simulate", "--plot", "{afile}"], "--plot: expected a folder, got '{afile}'"),
+    (["simulate", "--start", "hanging", "--plot", "{afile}"], "--plot: expected a folder"),
+    (["simulate", "--start", "hanging", "--end-stops", "-5"],
+     "--end-stops: expected an angle > 0 in degrees, got -5.0"),
+    (["simulate", "--start", "hanging", "--block-arm", "-1"], "--block-arm: expected a time in s "
+     "from 0 to the run's 10 s (--duration), got -1.0"),
+    # a fault after the run's end would silently not happen
+    (["simulate", "--start", "hanging", "--encoder-loss", "20"], "--encoder-loss: expected a "
+     "time in s from 0 to the run's 10 s (--duration), got 20.0"),
+    (["simulate", "--duration", "5", "--push", "5,1"], "--push: expected a time in s from 0 to "
+     "the run's 5 s"),
 ])
 def test_one_line_exit_2(argv, words, tmp_path, afile, capsys):
+    (tmp_path / "dangling").symlink_to(tmp_path / "nowhere" / "x")
     argv = [a.format(tmp=tmp_path, afile=afile) for a in argv]
+    words = words.format(tmp=tmp_path, afile=afile)
     code = main(argv)
     err = capsys.readouterr().err
     assert code == 2, err

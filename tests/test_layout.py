@@ -15,8 +15,8 @@ PACKAGE = Path(qubegen.__file__).parent
 #: Modules every layer may import: the exception hierarchy and the file writer.
 BASE = ("errors", "fileio", "png")
 #: Modules above every subpackage.
-TOP = ("pipeline", "commands", "commands_codegen", "commands_verify", "commands_identify", "cli",
-       "__main__", "__init__")
+TOP = ("pipeline", "commands", "commands_codegen", "commands_simulate", "commands_verify",
+       "commands_identify", "cli", "__main__", "__init__")
 MAX_LINES = 400
 
 

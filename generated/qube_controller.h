@@ -54,13 +54,18 @@
  *                       |theta| = QUBE_SOFT_ARM_LIMIT by a braking curve
  *                       on its speed; the law counts its
  *                       samples in swing_count (0 on entering swing-up).
+ *                       From hanging at rest the very first good sample
+ *                       kicks at +QUBE_SWINGUP_V_MAX (status SWINGING |
+ *                       SATURATED): the arm moves as soon as the loop
+ *                       starts.
  *   QUBE_MODE_BALANCING the LQR below (status QUBE_CTRL_BALANCING).
  *   A latched fault: 0 V, status exactly QUBE_CTRL_FAULT, until
  *                       qube_ctrl_init(); qube_ctrl_fault() says which.
  *   From SWINGING, |wrap(alpha - pi)| <= QUBE_CATCH_WINDOW (the catch) is
  *   BALANCING unless the LQR's first command exceeds QUBE_CATCH_V (a
- *   pendulum too fast to hold stays SWINGING); from NONE, |wrap(alpha - pi)| <= QUBE_WINDOW is BALANCING;
- *   otherwise SWINGING; from BALANCING only
+ *   pendulum too fast to hold stays SWINGING); from NONE,
+ *   |wrap(alpha - pi)| <= QUBE_WINDOW is BALANCING; otherwise SWINGING;
+ *   from BALANCING only
  *   |wrap(alpha - pi)| > QUBE_FALL_WINDOW goes back to SWINGING (a push).
  *   The velocity filters run in every mode, so the first balance sample
  *   uses settled estimates; a catch from SWINGING also sets the arm offset
@@ -222,7 +227,7 @@ typedef double qube_real_t;
 #define QUBE_LAW_LAM (1.0) /* energy mix: 0 arm frame, 1 momentum */
 #define QUBE_LAW_E_KICK (0.000306072) /* kick from rest while E below it, J */
 #define QUBE_LAW_MARGIN_HALF (0.6220255156788396) /* half the energy margin at the bottom (damping loss and a constant) */
-#define QUBE_LAW_MARGIN_RAMP (0.374) /* margin_ramp */
+#define QUBE_LAW_MARGIN_RAMP (0.374) /* the margin starts at (1 - margin_ramp) of itself and ramps up as f relaxes */
 #define QUBE_LAW_MARGIN_GROW (0.6) /* then the margin grows by this fraction over n_grow samples */
 #define QUBE_LAW_INV_BAND (1107.5271532432162) /* energy gain slope, 1/J */
 #define QUBE_LAW_T_LEAD (0.05881653095626424) /* prediction time of B, s */

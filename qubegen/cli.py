@@ -218,7 +218,9 @@ SUBCOMMANDS = (
 
 def build_parser():
     """The argument parser of every subcommand (:data:`SUBCOMMANDS`)."""
-    parser = _Parser(prog="qubegen", description=__doc__.splitlines()[0])
+    import qubegen
+    parser = _Parser(prog="qubegen", description=qubegen.__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"qubegen {qubegen.__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name, summary, description, add_flags, handler in SUBCOMMANDS:
         p = sub.add_parser(name, help=summary, description=description or summary)

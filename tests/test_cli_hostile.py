@@ -95,3 +95,11 @@ def test_the_paper_overlays_are_for_the_papers_pendulum_only():
     assert papers_pendulum(load_parameters("qube_servo2"))
     assert papers_pendulum(load_parameters("paper"))
     assert not papers_pendulum(load_parameters("long_pendulum"))
+
+
+def test_version_and_help_speak_to_the_user():
+    import qubegen
+    version = run("--version")
+    assert version.returncode == 0 and version.stdout == f"qubegen {qubegen.__version__}\n"
+    text = run("--help").stdout
+    assert "rotary inverted pendulum" in text and ":func:" not in text

@@ -343,3 +343,10 @@ def test_the_cut_slows_the_pump_in_its_energy_branch_too():
                    for scale in (1.0, 0.05))
     assert abs(full) == SPEC.W
     assert floor == pytest.approx(full * 0.335, rel=1e-15)  # W_keep + (1 - W_keep) 0.05
+
+
+def test_every_law_constant_is_documented_for_the_header():
+    # each SwingUpSpec field becomes a QUBE_LAW_* macro whose comment is its doc
+    names = {item.name for item in dataclasses.fields(su.SwingUpSpec)}
+    assert names == set(modes.LAW_FIELD_DOCS)
+    assert all(doc and doc != name for name, doc in modes.LAW_FIELD_DOCS.items())

@@ -152,7 +152,7 @@ def supervisor_context(spec, real="double"):
     numbers["catch_voltage"] = catch_voltage(spec)  # the product the reference uses
     law = [(item.name.upper(), c_literal(getattr(sup.swingup, item.name), real,
                                          f"swingup.{item.name}"),
-            _comment_text(LAW_FIELD_DOCS.get(item.name, item.name)))
+            _comment_text(LAW_FIELD_DOCS[item.name]))
            for item in dataclasses.fields(sup.swingup)]
     return {
         "law_name": _comment_text(LAW_NAME),

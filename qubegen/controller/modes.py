@@ -51,6 +51,7 @@ LAW_FIELD_DOCS = {
     "lam": "energy mix: 0 arm frame, 1 momentum",
     "E_kick": "kick from rest while E below it, J",
     "margin_half": "half the energy margin at the bottom (damping loss and a constant)",
+    "margin_ramp": "the margin starts at (1 - margin_ramp) of itself and ramps up as f relaxes",
     "inv_band": "energy gain slope, 1/J",
     "t_lead": "prediction time of B, s",
     "half_lead_sq": "t_lead^2/2, s^2",

@@ -8,6 +8,7 @@ Runs are 6 s and the spread wide, so that some runs fail and the counts mean
 something.
 """
 import json
+from pathlib import Path
 import math
 
 import numpy as np
@@ -135,3 +136,16 @@ def test_the_command_line_reports_the_swingup_cap_it_ran(capsys):
     assert "swing-up cap 7.5 V" in capsys.readouterr().out
     main(args + ["--json"])
     assert json.loads(capsys.readouterr().out)["swingup_v_max"] == 7.5
+
+
+def test_no_catch_prints_no_catch_times(capsys, tmp_path):
+    # a pendulum the law cannot bring up: the text says 0 caught, not "median nan s"
+    heavy = (Path(__file__).resolve().parent.parent / "qubegen" / "data" / "qube_servo2.toml"
+             ).read_text().replace("mp = 0.024 ", "mp = 0.25 ").replace("Lp = 0.13 ", "Lp = 0.6 ")
+    assert "mp = 0.25 " in heavy and "Lp = 0.6 " in heavy
+    path = tmp_path / "heavy.toml"
+    path.write_text(heavy)
+    assert main(["montecarlo", "--params", str(path), "--start", "hanging", "--runs", "2",
+                 "--workers", "1"]) == 1
+    out = capsys.readouterr().out
+    assert "  caught: 0 runs\n" in out and "nan" not in out

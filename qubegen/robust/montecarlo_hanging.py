@@ -186,8 +186,9 @@ def format_monte_carlo_hanging(result):
         f"  success (caught, within {BALANCED_DEG:g} deg of upright at the end, no fault, "
         f"|theta| <= {result.arm_limit:g} rad): {100 * s['success_rate']:.2f} % "
         f"({s['successes']} of {s['runs']})",
-        f"  caught: {caught} runs; catch time median {s['catch_median']:.3g} s, p90 "
-        f"{s['catch_p90']:.3g} s, max {s['catch_max']:.3g} s",
+        f"  caught: {caught} runs" + ("" if not caught else
+                                      f"; catch time median {s['catch_median']:.3g} s, p90 "
+                                      f"{s['catch_p90']:.3g} s, max {s['catch_max']:.3g} s"),
         f"  peak |V_m| {s['peak_voltage']:.4g} V, peak |theta| {s['peak_theta']:.4g} rad",
         f"  faults latched: {s['faults']} runs ({kinds})",
     ]) + "\n"

@@ -151,19 +151,26 @@ def cmd_design(args):
     return 0
 
 
-def folder_flag(path, flag):
-    """The folder a ``flag`` names (made if missing), or one line naming the flag and the path."""
+def folder_flag(path, flag, make=True):
+    """The folder a ``flag`` names (made if missing and ``make``), or one line naming the flag.
+
+    ``make=False`` only checks, so that a command can refuse a bad folder before it writes
+    anything else.
+    """
     from pathlib import Path
+    if not str(path):
+        raise QubegenError(f"{flag}: expected a folder, got ''")
     folder = Path(path)
     if folder.is_symlink() and not folder.exists():
         raise QubegenError(f"{flag}: expected a folder, got {path!r}, a dangling symbolic link")
     if folder.exists() and not folder.is_dir():
-        raise QubegenError(f"{flag}: expected a folder, got {path!r}, which is a file")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise QubegenError(f"{flag}: expected a writable folder, got {path!r} "
-                           f"({exc.strerror})") from exc
+        raise QubegenError(f"{flag}: expected a folder, got {path!r}, which is not a folder")
+    if make:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise QubegenError(f"{flag}: expected a writable folder, got {path!r} "
+                               f"({exc.strerror})") from exc
     return folder
 
 

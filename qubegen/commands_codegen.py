@@ -3,8 +3,9 @@
 Before it writes, the gain is checked on the linear model (a closed loop
 that overflows or is unstable is refused). After it writes, the whole
 controller's swing-up is tried on the nominal pendulum (the run of
-``qubegen simulate --start hanging``): an owner who brings a pendulum the
-law cannot bring up hears so before flashing, on stderr, with the way out.
+``qubegen simulate --start hanging``, on a nonlinear variant): an owner who
+brings a pendulum the law cannot bring up hears so before flashing, on
+stderr with the way out (with ``--json``, in its ``swingup_check``).
 """
 import json
 import sys
@@ -19,9 +20,9 @@ from qubegen.errors import QubegenError
 def cmd_codegen(args):
     """``qubegen codegen``: render (and optionally build) the C controller of a design."""
     from qubegen.codegen.render import render_controller
-    from qubegen.sim.catch import cap_advice, nominal_swingup
     params, lin = load_model(args)
     spec = spec_from_args(args, params, lin)
+    folder_flag(args.out, "--out", make=False)  # refused before any work
     with np.errstate(over="ignore", invalid="ignore"):  # overflow is refused just below
         closed_loop = lin.A - lin.B @ np.array(spec.K)[None, :]
     if not np.all(np.isfinite(closed_loop)):
@@ -39,12 +40,13 @@ def cmd_codegen(args):
     if args.build:
         from qubegen.codegen.build import build_controller
         built = build_controller(spec, real).__file__
-    check = None if spec.supervisor is None else nominal_swingup(params, lin.variant, spec)
+    check, advice = _swingup_check(params, lin.variant, spec)
     if args.json:
         print(json.dumps({"files": [str(p) for p in paths], "K": list(spec.K), "real": real,
                           "closed_loop_poles": complex_pairs(poles), "built": built,
                           "swingup_check": None if check is None else
-                          {**check.to_dict(), "swingup_v_max": swingup_cap(spec)}}, indent=2))
+                          {**check.to_dict(), "swingup_v_max": swingup_cap(spec),
+                           "advice": _advice_text(check, advice, spec)}}, indent=2))
         return 0
     for path in paths:
         print(f"wrote {path}")
@@ -52,10 +54,30 @@ def cmd_codegen(args):
     if built:
         print(f"built {built} (gcc -std=c99 -Wall -Wextra -Werror)")
     if check is not None:
-        advice = None if check.success else cap_advice(params, lin.variant, spec)
         ok, text = swingup_check_text(check, params, spec, advice)
         print(text, file=sys.stdout if ok else sys.stderr)
+    elif spec.supervisor is not None:
+        print(f"swing-up check skipped: variant {lin.variant!r} is the linear eq (23) about "
+              "upright, which cannot start from hanging (check with --variant quanser)")
     return 0
+
+
+def _swingup_check(params, variant, spec):
+    """The nominal run from hanging and, if it failed, the cap advice: ``(catch, advice)``.
+
+    ``(None, None)`` for a balance-only spec and for a linear variant (no run from hanging).
+    """
+    from qubegen.model.eom import NONLINEAR_VARIANTS
+    from qubegen.sim.catch import cap_advice, nominal_swingup
+    if spec.supervisor is None or variant not in NONLINEAR_VARIANTS:
+        return None, None
+    check = nominal_swingup(params, variant, spec)
+    return check, (None if check.success else cap_advice(params, variant, spec))
+
+
+def _advice_text(check, advice, spec):
+    from qubegen.sim.catch import cap_advice_text
+    return None if check.success else cap_advice_text(advice, spec)
 
 
 def swingup_check_text(catch, params, spec, advice):
@@ -63,12 +85,11 @@ def swingup_check_text(catch, params, spec, advice):
 
     ``advice`` is :func:`qubegen.sim.catch.cap_advice`'s answer for a failed run.
     """
-    from qubegen.sim.catch import cap_advice_text
     run = (f"swing-up check (nominal {params.name}, 10 s from hanging, noise and quantization, "
            f"swing-up cap {swingup_cap(spec):g} V)")
     if catch.success:
         return True, (f"{run}: caught at {catch.catch_time:.3g} s, "
                       f"{catch.final_deviation_deg:.2g} deg from upright at the end, "
                       f"peak |theta| {catch.max_abs_theta:.3g} rad")
-    return False, (f"warning: {run}: {'; '.join(catch.failures())}; "
-                   f"{cap_advice_text(advice, spec)}")
+    why = "; ".join(catch.failures())
+    return False, f"warning: {run}: {why}; {_advice_text(catch, advice, spec)}"

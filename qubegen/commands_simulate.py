@@ -12,6 +12,7 @@ import sys
 
 from qubegen.commands import folder_flag, load_model, spec_from_args
 from qubegen.errors import QubegenError
+from qubegen.model.eom import check_variant
 
 
 def cmd_simulate(args):
@@ -23,10 +24,18 @@ def cmd_simulate(args):
     from qubegen.sim.closed_loop import closed_loop, plant_for
     params, lin = load_model(args)
     spec = spec_from_args(args, params, lin)
+    if args.plot is not None:  # refused before the CSV is written
+        folder_flag(args.plot, "--plot", make=False)
     if args.step is None:  # the paper's step from upright; none while swinging up
         args.step = 0.0 if args.start == "hanging" else math.pi / 2
+    if args.start == "hanging":  # a linear model about upright cannot start from hanging
+        if args.linear:
+            raise QubegenError("--start hanging: expected the nonlinear plant, got --linear "
+                               "(the model linearized about upright)")
+        check_variant(lin.variant, nonlinear=True)
     options = SimOptions(duration=args.duration, step_size=args.step, noise=args.noise,
                          quantize=args.quantize, seed=args.seed, **_plant_options(args))
+    _check_fault_samples(args, options)
     plant = plant_for(_plant_parameters(args, params), lin.variant, lin if args.linear else None,
                       arm_torque=_torque(args.arm_torque, "--arm-torque"))
     controller = ReferenceController(spec)
@@ -124,9 +133,8 @@ def _plant_options(args):
     if args.end_stops is not None and not (math.isfinite(args.end_stops) and args.end_stops > 0):
         raise QubegenError(f"--end-stops: expected an angle > 0 in degrees, got {args.end_stops!r}")
     options = {"end_stops": None if args.end_stops is None else math.radians(args.end_stops),
-               "block_time": _fault_time(args.block_arm, "--block-arm", args.duration),
-               "encoder_loss_time": _fault_time(args.encoder_loss, "--encoder-loss",
-                                                args.duration)}
+               "block_time": _fault_time(args.block_arm, "--block-arm"),
+               "encoder_loss_time": _fault_time(args.encoder_loss, "--encoder-loss")}
     if args.start == "hanging":
         options["x0"] = HANGING
     if args.push is not None:
@@ -134,17 +142,27 @@ def _plant_options(args):
         push = parse_vector(args.push, "--push")
         if len(push) != 2:
             raise QubegenError(f"--push: expected T,DALPHA (s, rad/s), got {args.push!r}")
-        _fault_time(push[0], "--push", args.duration)
+        _fault_time(push[0], "--push")
         options["push"] = push
     return options
 
 
-def _fault_time(value, flag, duration):
-    """A fault flag's time in s, within the run (a fault after its end would not happen)."""
-    if value is not None and not (math.isfinite(value) and 0.0 <= value < duration):
-        raise QubegenError(f"{flag}: expected a time in s from 0 to the run's {duration:g} s "
-                           f"(--duration), got {value!r}")
+def _fault_time(value, flag):
+    """A fault flag's time in s: finite and not negative (checked against the run later)."""
+    if value is not None and not (math.isfinite(value) and value >= 0.0):
+        raise QubegenError(f"{flag}: expected a time in s >= 0, got {value!r}")
     return value
+
+
+def _check_fault_samples(args, options):
+    """Refuse a fault that would act at or after the run's last sample: it would never act."""
+    last = (options.n_steps - 1) * options.Ts
+    for flag, t in (("--block-arm", options.block_time),
+                    ("--encoder-loss", options.encoder_loss_time),
+                    ("--push", None if options.push is None else options.push[0])):
+        if t is not None and options.sample_at(t) >= options.n_steps:
+            raise QubegenError(f"{flag}: expected a time up to the run's last sample at "
+                               f"{last:g} s (--duration {args.duration:g}), got {t!r}")
 
 
 def _is_stdout(path):

@@ -40,20 +40,27 @@ def afile(tmp_path):
     (["codegen", "--swingup-v-max", "-5e-1", "--out", "{tmp}/c"], "got -0.5"),
     (["codegen", "--balance-only", "--swingup-v-max", "12", "--out", "{tmp}/c"],
      "--swingup-v-max: the balance-only controller has no swing-up"),
-    (["codegen", "--out", "{afile}"], "--out: expected a folder, got '{afile}', which is a file"),
+    (["codegen", "--out", "{afile}"], "--out: expected a folder, got '{afile}', which is not a "
+     "folder"),
+    (["codegen", "--out", ""], "--out: expected a folder, got ''"),
     (["codegen", "--out", "{tmp}/dangling"], "--out: expected a folder, got '{tmp}/dangling', a "
      "dangling symbolic link"),
     (["simulate", "--plot", "{afile}"], "--plot: expected a folder, got '{afile}'"),
     (["simulate", "--start", "hanging", "--plot", "{afile}"], "--plot: expected a folder"),
     (["simulate", "--start", "hanging", "--end-stops", "-5"],
      "--end-stops: expected an angle > 0 in degrees, got -5.0"),
-    (["simulate", "--start", "hanging", "--block-arm", "-1"], "--block-arm: expected a time in s "
-     "from 0 to the run's 10 s (--duration), got -1.0"),
-    # a fault after the run's end would silently not happen
+    (["simulate", "--start", "hanging", "--block-arm", "-1"],
+     "--block-arm: expected a time in s >= 0, got -1.0"),
+    # a fault at or after the run's last sample would silently never act
     (["simulate", "--start", "hanging", "--encoder-loss", "20"], "--encoder-loss: expected a "
-     "time in s from 0 to the run's 10 s (--duration), got 20.0"),
-    (["simulate", "--duration", "5", "--push", "5,1"], "--push: expected a time in s from 0 to "
-     "the run's 5 s"),
+     "time up to the run's last sample at 9.999 s (--duration 10), got 20.0"),
+    (["simulate", "--start", "hanging", "--encoder-loss", "9.9991"], "got 9.9991"),
+    (["simulate", "--duration", "5", "--push", "5,1"], "--push: expected a time up to the run's "
+     "last sample at 4.999 s"),
+    # a model linearized about upright cannot start from hanging
+    (["simulate", "--start", "hanging", "--variant", "paper"], "expected a nonlinear variant"),
+    (["simulate", "--start", "hanging", "--linear"], "--start hanging: expected the nonlinear "
+     "plant, got --linear"),
 ])
 def test_one_line_exit_2(argv, words, tmp_path, afile, capsys):
     (tmp_path / "dangling").symlink_to(tmp_path / "nowhere" / "x")

@@ -5,6 +5,7 @@ change is run again through `qubegen simulate` (exit code 0 means every
 requirement passes there).
 """
 import json
+from pathlib import Path
 import re
 import subprocess
 import sys
@@ -76,14 +77,29 @@ def test_advice_names_only_a_change_that_passes(tmp_path, capsys):
         proc = subprocess.run([sys.executable, "-m", "qubegen", "simulate", "--params",
                                str(params), *flags.split()], capture_output=True, text=True)
         assert proc.returncode == 0, (flags, proc.stdout)
-    swingup = data["swingup"]  # a failed swing-up is advised a cap only if one was seen to work
-    assert swingup["success"] is (swingup["advice"] is None)
-    cap = re.match(r"--swingup-v-max (\S+) brings", swingup["advice"] or "")
-    if cap:
-        proc = subprocess.run([sys.executable, "-m", "qubegen", "simulate", "--params",
-                               str(params), "--start", "hanging", "--swingup-v-max", cap[1]],
-                              capture_output=True, text=True)
-        assert proc.returncode == 0, (cap[1], proc.stdout)
+    swingup = data["swingup"]  # far too heavy: no cap up to 15 V is seen to bring it up
+    assert swingup["success"] is False
+    assert swingup["advice"] == ("none of the swing-up caps 11, 12, 13, 14, 15 V brings the "
+                                 "nominal pendulum up (simulated)")
+
+
+def test_a_failed_swingup_is_advised_a_cap_that_was_seen_to_work(tmp_path, capsys):
+    # the 24 cm pendulum on a motor 10 % weaker: 10 V does not bring it up, 11 V does
+    text = (Path(__file__).resolve().parent.parent / "qubegen" / "data"
+            / "long_pendulum.toml").read_text()
+    weak = text.replace("kt = 0.042 ", "kt = 0.0378 ").replace("km = 0.042 ", "km = 0.0378 ")
+    assert weak.count("0.0378") == 2
+    params = tmp_path / "weak_long.toml"
+    params.write_text(weak)
+    assert main(["all", "--params", str(params), "--out", str(tmp_path / "out"),
+                 "--no-derive-check", "--json"]) == 1
+    advice = json.loads(capsys.readouterr().out)["swingup"]["advice"]
+    assert advice.startswith("--swingup-v-max 11 brings the nominal pendulum up (simulated")
+    assert f"Advice: {advice}." in (tmp_path / "out" / "report.md").read_text()
+    proc = subprocess.run([sys.executable, "-m", "qubegen", "simulate", "--params", str(params),
+                           "--start", "hanging", "--swingup-v-max", "11"], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0, proc.stdout
 
 
 def test_advice_on_a_hopeless_pendulum_says_so(tmp_path, capsys):

@@ -1,16 +1,22 @@
 # The firmware examples for both targets, built with the distribution's cross
 # toolchains (Debian: gcc-arm-none-eabi libnewlib-arm-none-eabi; gcc-avr avr-libc).
 #
-#   qubegen codegen --float --out ../../build/float     # the float controller
-#   make CONTROLLER=../../build/float                   # all four examples
-#   make cortex-m4f CONTROLLER=...  |  make atmega328p CONTROLLER=...
+#   qubegen codegen --float --out ../../build/float                    # the whole controller
+#   make cortex-m4f CONTROLLER=../../build/float
+#   qubegen codegen --float --balance-only --out ../../build/balance   # balance only
+#   make atmega328p CONTROLLER=../../build/balance
 #
-# CONTROLLER is the folder with qube_controller.h and qube_controller.c (the
-# float build is the one for both targets: the Cortex-M4F's FPU is single
-# precision, avr-gcc's double is 4 bytes). OUT is where the ELF files go.
-# The flags are those `make pil` measures with.
+# CONTROLLER is the folder with qube_controller.h and qube_controller.c: a
+# float build on both targets (the Cortex-M4F's FPU is single precision,
+# avr-gcc's double is 4 bytes), and on the ATmega328P the balance-only one
+# (the whole controller's swing-up step takes 1.6 ms there: the loop would
+# stop at the first). There is no default: generated/ holds the double
+# build. OUT is where the ELF files go. The flags are those `make pil`
+# measures with.
 
-CONTROLLER ?= ../../generated
+ifeq ($(strip $(CONTROLLER)),)
+$(error CONTROLLER=DIR: the folder of a generated float controller (see the top of this Makefile))
+endif
 OUT ?= build
 
 COMMON := -std=c99 -O2 -Wall -Wextra -Werror -ffp-contract=off \

@@ -22,12 +22,20 @@
 
 static qube_ctrl_t controller;
 
+/* The compare interrupt disabled and its flag cleared: no tick runs the
+ * handler again. */
+static void stop_ticks(void)
+{
+    TIMSK1 = 0u;
+    TIFR1 = (uint8_t)(1u << OCF1A);
+}
+
 ISR(TIMER1_COMPA_vect)
 {
     if (qube_sample(&controller)) {
-        TIMSK1 = 0u; /* a latched fault: stopped, no more ticks */
+        stop_ticks(); /* a latched fault: qube_sample has stopped the motor */
     } else if (TIFR1 & (1u << OCF1A)) {
-        TIMSK1 = 0u; /* the next tick came during the step */
+        stop_ticks(); /* the next tick came during the step */
         qube_stop(0u);
     }
 }

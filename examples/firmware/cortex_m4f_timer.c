@@ -26,17 +26,32 @@
 #define SYST_CSR_CLKSOURCE 4u
 #define ICSR (*(volatile uint32_t *)0xE000ED04u)
 #define ICSR_PENDSTSET (1u << 26) /* SysTick pending again: an overrun */
+#define ICSR_PENDSTCLR (1u << 25) /* writing 1 clears a pending SysTick */
 
 static qube_ctrl_t controller;
+static volatile unsigned char stopped; /* 1: no sample is ever taken again */
 
 void SysTick_Handler(void);
 
+/* SysTick off and its pending request cleared (turning the counter off
+ * leaves a tick that is already pending, which would run this handler once
+ * more); the flag covers any tick that slips through. */
+static void stop_ticks(void)
+{
+    stopped = 1u;
+    SYST_CSR = 0u;
+    ICSR = ICSR_PENDSTCLR;
+}
+
 void SysTick_Handler(void)
 {
+    if (stopped) {
+        return;
+    }
     if (qube_sample(&controller)) {
-        SYST_CSR = 0u; /* a latched fault: stopped, no more ticks */
+        stop_ticks(); /* a latched fault: qube_sample has stopped the motor */
     } else if (ICSR & ICSR_PENDSTSET) {
-        SYST_CSR = 0u; /* the next tick came during the step */
+        stop_ticks(); /* the next tick came during the step */
         qube_stop(0u);
     }
 }

@@ -16,12 +16,14 @@ import numpy as np
 from qubegen.controller.reference import ReferenceController
 from qubegen.controller.request import with_swingup_cap
 from qubegen.controller.spec import FAULT_NAMES, FLAG_BALANCING, FLAG_FAULT, swingup_cap
+from qubegen.controller.swingup import SWINGUP_V_MAX
 from qubegen.sim.closed_loop import closed_loop, plant_for
 from qubegen.sim.sil_whole import BALANCED_DEG
 from qubegen.sim.simulate import HANGING, SimOptions
 
-#: Swing-up caps (V) tried, in order, when a spec's cap does not swing the nominal pendulum up.
-ADVICE_CAPS = (11.0, 12.0, 13.0, 14.0, 15.0)
+#: Swing-up caps (V) tried, in order, when a spec's cap does not swing the nominal pendulum up:
+#: the default (for a spec capped lower), then higher ones up to the QUBE's 15 V.
+ADVICE_CAPS = (10.0, 11.0, 12.0, 13.0, 14.0, 15.0)
 
 
 @dataclass(frozen=True)
@@ -127,25 +129,32 @@ def cap_advice(params, variant, spec, caps=ADVICE_CAPS):
     """The lowest cap of ``caps`` above ``spec``'s that swings the nominal pendulum up.
 
     Each cap is simulated (:func:`nominal_swingup` on ``spec`` with its law
-    derived for that cap) before it is named. Returns ``(cap, CatchMetrics)``,
-    or None if no cap up to ``spec.V_max`` succeeds.
+    derived for that cap) before it is named. Returns ``(cap, CatchMetrics,
+    tried)``, or ``(None, None, tried)`` if none succeeds; ``tried`` are the
+    caps simulated (those above ``spec``'s, up to ``spec.V_max``).
     """
     current = swingup_cap(spec)
+    tried = []
     for cap in caps:
         if current < cap <= spec.V_max:
+            tried.append(cap)
             catch = nominal_swingup(params, variant, with_swingup_cap(spec, params, cap))
             if catch.success:
-                return cap, catch
-    return None
+                return cap, catch, tuple(tried)
+    return None, None, tuple(tried)
 
 
 def cap_advice_text(advice, spec):
     """One sentence on :func:`cap_advice`'s answer, for the report and the command line."""
-    if advice is None:
-        return (f"no swing-up cap from {swingup_cap(spec):g} V to V_max = {spec.V_max:g} V "
-                "brings the nominal pendulum up (simulated)")
-    cap, catch = advice
-    return (f"--swingup-v-max {cap:g} brings the nominal pendulum up (simulated: caught at "
-            f"{catch.catch_time:.3g} s, peak |theta| {catch.max_abs_theta:.3g} rad); a higher cap "
-            "costs arm travel after a fault, so check it with qubegen montecarlo --start hanging "
-            f"--swingup-v-max {cap:g} before flashing")
+    cap, catch, tried = advice
+    if cap is None:
+        if not tried:
+            return "no higher swing-up cap to try (this one is the QUBE's V_max)"
+        return (f"none of the swing-up caps {', '.join(f'{c:g}' for c in tried)} V brings the "
+                "nominal pendulum up (simulated)")
+    text = (f"--swingup-v-max {cap:g} brings the nominal pendulum up (simulated: caught at "
+            f"{catch.catch_time:.3g} s, peak |theta| {catch.max_abs_theta:.3g} rad)")
+    if cap <= SWINGUP_V_MAX:
+        return text
+    return (text + "; a cap above the default 10 V costs arm travel after a fault, so check it "
+            f"with qubegen montecarlo --start hanging --swingup-v-max {cap:g} before flashing")

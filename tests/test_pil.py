@@ -345,3 +345,43 @@ def test_the_firmware_examples_build(tmp_path, loop, target, whole):
         size = subprocess.run([tools + "size", str(elf)], capture_output=True, text=True,
                               check=True).stdout.splitlines()[1].split()
         assert int(size[0]) + int(size[1]) < 32 * 1024  # fits the ATmega328P's flash too
+
+
+# the examples' stop, run: a missed deadline and a latched fault stop the motor for good
+BOARD = REPO / "tests" / "data"
+
+
+@pytest.mark.parametrize("scenario, expected", [
+    # samples 0-5 drive the motor (the kick, then swing-up), the 6th overruns: 0 V, off, why
+    (1, ["V"] * 6 + ["V0", "OFF", "STOP overrun"]),
+    # sample 5 reads the arm past its limit: the latched step's 0 V, then the stop's
+    (2, ["V"] * 5 + ["V0", "V0", "OFF", "STOP arm_limit"])])
+@pytest.mark.parametrize("variant", ["loop", "timer"])
+def test_the_cortex_m4f_examples_stop_for_good(tmp_path, loop, variant, scenario, expected):
+    needs("cortex-m4f")
+    controller = tmp_path / "float"
+    render_controller(loop[1], controller, "float")
+    # QEMU loads the code at 0: the examples' memory map moved there, nothing else changed
+    script = (EXAMPLES / "cortex_m4f.ld").read_text().replace(
+        "ORIGIN = 0x08000000, LENGTH = 1024K", "ORIGIN = 0x00000000, LENGTH = 4M")
+    (tmp_path / "qemu.ld").write_text(script)
+    elf = tmp_path / "example.elf"
+    subprocess.run(["arm-none-eabi-gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror",
+                    "-ffp-contract=off", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16",
+                    "-mfloat-abi=hard", "-nostartfiles", "--specs=nano.specs",
+                    "--specs=nosys.specs", "-T", str(tmp_path / "qemu.ld"), f"-I{BOARD}",
+                    f"-I{EXAMPLES}", f"-I{controller}", "-DCPU_HZ=25000000u",
+                    f"-DSCENARIO={scenario}", '-DQUBE_BOARD_HEADER="qube_board_scripted.h"',
+                    str(EXAMPLES / f"cortex_m4f_{variant}.c"),
+                    str(EXAMPLES / "cortex_m4f_startup.c"), str(controller / "qube_controller.c"),
+                    "-lm", "-o", str(elf)], check=True, capture_output=True)
+    command = ["qemu-system-arm", "-M", "mps2-an386", "-nodefaults", "-display", "none",
+               "-monitor", "none", "-serial", "none", "-semihosting-config",
+               "enable=on,target=native", "-icount", "shift=4", "-kernel", str(elf)]
+    try:  # a stopped example sleeps for ever: what it printed by then is the answer
+        proc = subprocess.run(command, capture_output=True, timeout=2.0)
+        output = proc.stdout + proc.stderr
+    except subprocess.TimeoutExpired as stopped:
+        output = (stopped.stdout or b"") + (stopped.stderr or b"")
+    lines = [line for line in output.decode().splitlines() if not line.startswith("qemu")]
+    assert lines == expected  # and nothing after: no sample, no voltage once stopped

@@ -30,6 +30,12 @@
 /* The arm's reference, rad: 0 holds the arm where it was at power-up. */
 #define QUBE_ARM_REFERENCE ((qube_real_t)0)
 
+/* Your board's five functions: fill in the stubs below, or keep them in a
+ * header of your own and build with -DQUBE_BOARD_HEADER='"my_board.h"' (the
+ * tests build the examples so, with scripted encoders). */
+#ifdef QUBE_BOARD_HEADER
+#include QUBE_BOARD_HEADER
+#else
 /* PLATFORM, ENCODER READ: the arm encoder's counts since power-up (not
  * wrapped) into *counts; return 0 if the read failed (a bus error, a
  * decoder fault). Power up with the arm at the centre of its travel. */
@@ -67,6 +73,7 @@ static inline void platform_report_stop(unsigned fault)
 {
     (void)fault;
 }
+#endif /* QUBE_BOARD_HEADER */
 
 /* Stop for good: 0 V, the amplifier off, the reason reported. The
  * controller stays stopped until the board is reset: power it up again with

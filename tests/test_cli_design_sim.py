@@ -1,6 +1,5 @@
 """`qubegen design` and `qubegen simulate` through the CLI entry point."""
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -141,15 +140,9 @@ def test_simulate_linear_and_seed_flags(capsys):
     assert json.loads(nonlinear)["metrics"] != data["metrics"]
 
 
-def test_a_heavy_pendulum_needs_a_higher_swingup_cap(capsys, tmp_path):
-    # the 24 cm pendulum on a motor 10 % weaker (kt = km): its law at the default 10 V cannot
-    # bring it up (the README's motor-to-gravity table); derived for 13 V it can
-    text = (Path(__file__).resolve().parent.parent / "qubegen" / "data"
-            / "long_pendulum.toml").read_text()
-    weak = text.replace("kt = 0.042 ", "kt = 0.0378 ").replace("km = 0.042 ", "km = 0.0378 ")
-    assert weak.count("0.0378") == 2
-    path = tmp_path / "weak_long.toml"
-    path.write_text(weak)
+def test_a_heavy_pendulum_needs_a_higher_swingup_cap(capsys, tmp_path, weak_long_pendulum):
+    # its law at the default 10 V cannot bring it up; derived for 13 V it can
+    path = weak_long_pendulum
     assert main(["simulate", "--params", str(path), "--start", "hanging", "--json"]) == 1
     at_10 = json.loads(capsys.readouterr().out)
     assert main(["simulate", "--params", str(path), "--start", "hanging", "--json",

@@ -5,7 +5,6 @@ change is run again through `qubegen simulate` (exit code 0 means every
 requirement passes there).
 """
 import json
-from pathlib import Path
 import re
 import subprocess
 import sys
@@ -83,14 +82,10 @@ def test_advice_names_only_a_change_that_passes(tmp_path, capsys):
                                  "nominal pendulum up (simulated)")
 
 
-def test_a_failed_swingup_is_advised_a_cap_that_was_seen_to_work(tmp_path, capsys):
-    # the 24 cm pendulum on a motor 10 % weaker: 10 V does not bring it up, 11 V does
-    text = (Path(__file__).resolve().parent.parent / "qubegen" / "data"
-            / "long_pendulum.toml").read_text()
-    weak = text.replace("kt = 0.042 ", "kt = 0.0378 ").replace("km = 0.042 ", "km = 0.0378 ")
-    assert weak.count("0.0378") == 2
-    params = tmp_path / "weak_long.toml"
-    params.write_text(weak)
+def test_a_failed_swingup_is_advised_a_cap_that_was_seen_to_work(tmp_path, capsys,
+                                                                 weak_long_pendulum):
+    # 10 V does not bring it up, 11 V does
+    params = weak_long_pendulum
     assert main(["all", "--params", str(params), "--out", str(tmp_path / "out"),
                  "--no-derive-check", "--json"]) == 1
     advice = json.loads(capsys.readouterr().out)["swingup"]["advice"]

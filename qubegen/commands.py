@@ -16,6 +16,7 @@ from qubegen.errors import QubegenError
 
 
 def complex_pairs(values):
+    """Complex numbers as ``[real, imag]`` pairs, for JSON."""
     return [[float(np.real(z)), float(np.imag(z))] for z in values]
 
 

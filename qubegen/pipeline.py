@@ -249,18 +249,13 @@ class _Pipeline:
         spec = r.specs[r.primary]
         if spec.supervisor is None:
             return "a given K is balance-only: no swing-up"
-        from qubegen.sim.catch import catch_metrics
-        from qubegen.sim.simulate import HANGING
-        controller = ReferenceController(spec)
-        sim = simulate(self.plant, controller, SimOptions(x0=HANGING, step_size=0.0))
-        catch = catch_metrics(sim, spec.supervisor.arm_limit, controller.fault)
-        r.swingup = (sim, catch)
+        from qubegen.sim.catch import cap_advice, cap_advice_text, run_from_hanging
+        sim, catch = r.swingup = run_from_hanging(self.plant, spec)
         self._swingup_figure(sim, catch)
         note = (f"caught at {catch.catch_time:.3g} s, {catch.final_deviation_deg:.2g} deg at "
                 f"10 s, |V| <= {catch.max_voltage:.3g} V, |theta| <= {catch.max_abs_theta:.3g} rad")
         if catch.success:
             return note
-        from qubegen.sim.catch import cap_advice, cap_advice_text
         r.swingup_advice = cap_advice_text(cap_advice(self.params, r.variant, spec), spec)
         return ("FAIL", "; ".join(catch.failures()) + "; " + r.swingup_advice)
 

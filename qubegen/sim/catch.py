@@ -110,19 +110,27 @@ def catch_metrics(result, arm_limit, fault_bits=0):
                         arm_limit=float(arm_limit))
 
 
-def nominal_swingup(params, variant, spec, seed=0):
-    """:class:`CatchMetrics` of the nominal pendulum swung up by ``spec``'s whole controller.
+def run_from_hanging(plant, spec, seed=0):
+    """``(SimResult, CatchMetrics)`` of ``spec``'s whole controller on ``plant`` from hanging.
 
     The run of ``qubegen simulate --start hanging`` with its defaults: 10 s
     from hanging at rest, noise and quantization on (noise ``seed``), the
-    Python reference controller on the ``variant`` plant of ``params``. A
-    check for a generated controller, not a robustness claim: a real unit's
+    Python reference controller; the latched fault is named in the metrics.
+    """
+    controller = ReferenceController(spec)
+    result = closed_loop(plant, spec, SimOptions(x0=HANGING, step_size=0.0, seed=seed),
+                         controller)
+    return result, catch_metrics(result, spec.supervisor.arm_limit, controller.fault)
+
+
+def nominal_swingup(params, variant, spec, seed=0):
+    """:class:`CatchMetrics` of the nominal pendulum swung up by ``spec``'s whole controller.
+
+    :func:`run_from_hanging` on the ``variant`` plant of ``params``. A check
+    for a generated controller, not a robustness claim: a real unit's
     parameters differ (``qubegen montecarlo --start hanging`` draws them).
     """
-    options = SimOptions(x0=HANGING, step_size=0.0, seed=seed)
-    controller = ReferenceController(spec)
-    result = closed_loop(plant_for(params, variant), spec, options, controller)
-    return catch_metrics(result, spec.supervisor.arm_limit, controller.fault)
+    return run_from_hanging(plant_for(params, variant), spec, seed)[1]
 
 
 def cap_advice(params, variant, spec, caps=ADVICE_CAPS):

@@ -41,7 +41,7 @@ from qubegen.controller.spec import FAULT_ARM_LIMIT, FAULT_SENSOR, FAULT_STALL, 
 from qubegen.pil.corpus import default_loop, hostile_samples, swingup_sequences
 from qubegen.pil.cost import (SOFT_DOUBLE, call_graph, double_precision_uses, stack_usage,
                               static_stack_bound)
-from qubegen.pil.firmware import build_firmware, compile_object
+from qubegen.pil.firmware import build_firmware, build_runner, compile_object
 from qubegen.pil.report import pil_report
 from qubegen.pil.table import table_text
 from qubegen.pil.run import Session, decode, encode
@@ -385,3 +385,31 @@ def test_the_cortex_m4f_examples_stop_for_good(tmp_path, loop, variant, scenario
         output = (stopped.stdout or b"") + (stopped.stderr or b"")
     lines = [line for line in output.decode().splitlines() if not line.startswith("qemu")]
     assert lines == expected  # and nothing after: no sample, no voltage once stopped
+
+
+@pytest.mark.parametrize("whole, scenario, expected", [
+    # balance-only, hanging: 0 V on every sample and no overrun, until the board ends the run
+    (False, 0, ["V0"] * 98),
+    # balance-only, sample 5 spins past the next tick: samples 0-5, the stop's 0 V, off, why
+    (False, 1, ["V0"] * 7 + ["OFF", "STOP overrun"]),
+    # the whole controller: its swing-up step is longer than 1 ms here, so the loop stops at
+    # once (the README's warning), having driven the motor for the samples before
+    (True, 0, ["V", "V", "V0", "OFF", "STOP overrun"])])
+@pytest.mark.parametrize("variant", ["loop", "timer"])
+def test_the_atmega328p_examples_keep_time_or_stop_for_good(tmp_path, build_dir, loop, variant,
+                                                           whole, scenario, expected):
+    needs("atmega328p")
+    controller = tmp_path / "float"
+    render_controller(loop[1] if whole else balance_only(loop[1]), controller, "float")
+    elf = tmp_path / "example.elf"
+    subprocess.run(["avr-gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror",
+                    "-ffp-contract=off", "-mmcu=atmega328p", "-DF_CPU=16000000ul", f"-I{BOARD}",
+                    f"-I{EXAMPLES}", f"-I{controller}", f"-DSCENARIO={scenario}",
+                    '-DQUBE_BOARD_HEADER="qube_board_scripted_avr.h"',
+                    str(EXAMPLES / f"atmega328p_{variant}.c"), str(controller / "qube_controller.c"),
+                    "-lm", "-o", str(elf)], check=True, capture_output=True)
+    # the runner blocks only when every input line is answered: newlines keep it running
+    proc = subprocess.run([str(build_runner(build_dir)), str(elf)], input=b"\n" * 100000,
+                          capture_output=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr  # the board's end: interrupts off, asleep
+    assert proc.stdout.decode().splitlines() == expected

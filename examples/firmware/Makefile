@@ -9,8 +9,8 @@
 # CONTROLLER is the folder with qube_controller.h and qube_controller.c: a
 # float build on both targets (the Cortex-M4F's FPU is single precision,
 # avr-gcc's double is 4 bytes), and on the ATmega328P the balance-only one
-# (the whole controller's swing-up step takes 1.6 ms there: the loop would
-# stop at the first). There is no default: generated/ holds the double
+# (the whole controller's swing-up step takes 1.6 ms there: the loop stops
+# at once). There is no default: generated/ holds the double
 # build. OUT is where the ELF files go. The flags are those `make pil`
 # measures with.
 

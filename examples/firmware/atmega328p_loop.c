@@ -12,7 +12,7 @@
  * --balance-only; avr-gcc's double is a float too): `make pil` measures its
  * worst step at a quarter of the 16,000 cycles of a millisecond. The whole
  * controller's swing-up steps take 1.6 ms on this chip, so with it this
- * loop stops at the first swing-up sample.
+ * loop stops at once (on simavr, after its second sample).
  */
 #include <avr/io.h>
 

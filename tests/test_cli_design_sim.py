@@ -1,5 +1,6 @@
 """`qubegen design` and `qubegen simulate` through the CLI entry point."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -214,3 +215,20 @@ def test_simulate_from_hanging_plots_the_swingup(capsys, tmp_path):
     figure = tmp_path / "f" / "swingup.png"
     assert code == 0 and f"wrote {figure}" in out
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_diverging_run_from_hanging_says_so_not_nan(capsys, tmp_path):
+    # a 1 mOhm motor (a unit slip): the 1 kHz loop's plant blows up within milliseconds;
+    # the verdict must name the divergence the simulator reports, not an arm at nan rad
+    text = (Path(__file__).resolve().parent.parent / "qubegen" / "data"
+            / "qube_servo2.toml").read_text()
+    path = tmp_path / "ohm.toml"
+    path.write_text(text.replace("Rm = 8.4 ", "Rm = 0.001 "))
+    assert "Rm = 0.001 " in path.read_text()
+    code, out, _ = run(capsys, "simulate", "--params", str(path), "--start", "hanging", "--json")
+    data = json.loads(out)
+    assert code == 1 and data["diverged_at"] is not None
+    assert data["swingup"]["diverged_at"] == data["diverged_at"]
+    code, text, _ = run(capsys, "simulate", "--params", str(path), "--start", "hanging")
+    assert text.splitlines()[-1] == (f"  result: FAIL (the simulation diverged at t = "
+                                     f"{data['diverged_at']:.4g} s (check the parameters' units))")

@@ -79,7 +79,7 @@ def _swingup_text(catch):
     return (f"{caught}, {_fmt(catch.final_deviation_deg, 2)} deg from upright at the end, "
             f"|V| <= {_fmt(catch.max_voltage)} V, |theta| <= {_fmt(catch.max_abs_theta)} rad"
             + ("" if math.isnan(catch.fault_time) else f", fault at {catch.fault_time:.3g} s")
-            + f": {'PASS' if catch.success else 'FAIL'}")
+            + (": PASS" if catch.success else f": FAIL ({'; '.join(catch.failures())})"))
 
 
 def _swingup_lines(result):

@@ -48,6 +48,8 @@ class CatchMetrics:
         empty if none latched or none was given.
     arm_limit : float
         The supervisor's arm limit the run was judged by, rad.
+    diverged_at : float or None
+        When the simulated state left double precision's range, s (None: it did not).
     """
 
     catch_time: float
@@ -58,9 +60,13 @@ class CatchMetrics:
     success: bool
     faults: tuple
     arm_limit: float
+    diverged_at: float = None
 
     def failures(self):
         """Why the run did not succeed, one phrase per criterion missed (empty on success)."""
+        if self.diverged_at is not None:  # the angles after it mean nothing
+            return [f"the simulation diverged at t = {self.diverged_at:.4g} s (check the "
+                    "parameters' units)"]
         why = []
         if self.catch_time != self.catch_time:  # nan
             why.append("never caught")
@@ -107,7 +113,7 @@ def catch_metrics(result, arm_limit, fault_bits=0):
                         max_voltage=float(np.max(np.abs(result.u[:n]))) if n else 0.0,
                         max_abs_theta=max_theta, success=bool(success),
                         faults=tuple(name for name, bit in FAULT_NAMES if fault_bits & bit),
-                        arm_limit=float(arm_limit))
+                        arm_limit=float(arm_limit), diverged_at=result.diverged_at)
 
 
 def run_from_hanging(plant, spec, seed=0):

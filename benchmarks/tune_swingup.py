@@ -10,8 +10,8 @@ A candidate's score, lower is better: per 1,000 runs of each distribution
 of :data:`SUITE` (each with its own derived controller in the C batch, the
 same draws and noise for every candidate, so the comparison is exact), 1
 per failed run and 2 more per run with a latched fault, times the
-distribution's weight (0.5 for the 24 cm pendulum, whose failures are the
-paper's damping limit, else 1); plus 50 per shipped set and noise seed (8
+distribution's weight (0.5 for the 24 cm pendulum, which runs its own
+heavy-pendulum ratios whatever the candidate, else 1); plus 50 per shipped set and noise seed (8
 per draw seed) not caught and balanced.
 
 ``--check`` scores the given ratios on other seeds instead (the tuner sees
@@ -42,7 +42,8 @@ from bench_swingup import parameter_sets  # noqa: E402  (a sibling script)
 from qubegen.controller.from_design import (  # noqa: E402
     balance_only, spec_from_design, with_supervisor)
 from qubegen.controller.spec import SupervisorSpec  # noqa: E402
-from qubegen.controller.law_ratios import LawRatios  # noqa: E402
+from qubegen.controller.law_ratios import HEAVY_RATIOS, LawRatios, default_ratios  # noqa: E402
+from qubegen.controller.swingup import SWINGUP_V_MAX  # noqa: E402
 from qubegen.design.gain import design  # noqa: E402
 from qubegen.errors import ParameterError  # noqa: E402
 from qubegen.model.linear import linear_model  # noqa: E402
@@ -84,9 +85,17 @@ SHIPPED = ("qube_servo2", "qube_servo3", "long_pendulum")
 
 
 def whole_spec(params, ratios, supervisor):
-    """The whole controller for ``params`` with these ratios and supervisor fields."""
+    """The whole controller for ``params`` with these ratios and supervisor fields.
+
+    A pendulum heavy for its motor keeps its own ratios (``HEAVY_RATIOS``, as
+    the shipped controller does): the strategy tunes the standard set, and the
+    heavy distribution scores what that costs the supervisor's fields.
+    """
     lin = linear_model(params, "quanser", "upright")
     spec = balance_only(spec_from_design(design(lin.A, lin.B, "lqr"), params, "quanser"))
+    if default_ratios(params.kt, params.Rm, SWINGUP_V_MAX, params.mp, params.g,
+                      params.Lp) is HEAVY_RATIOS:
+        ratios = HEAVY_RATIOS
     return with_supervisor(spec, params, ratios=ratios, **supervisor)
 
 

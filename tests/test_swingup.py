@@ -284,8 +284,11 @@ def test_the_margin_pays_the_damping_loss_of_a_free_swing_to_the_top():
 
 
 def test_the_pump_scales_with_the_pendulum_and_k_up_with_its_geometry():
-    """W / w0 (the arm's swing) is the same for every set; k_up grows with Lp / (2 Lr)."""
-    sets = {name: su.swingup_spec(load_parameters(name))
+    """W / w0 (the arm's swing) is the same for every set; k_up grows with Lp / (2 Lr).
+
+    The same ratios for all three (the 24 cm pendulum's own heavy ones are tested apart).
+    """
+    sets = {name: su.swingup_spec(load_parameters(name), ratios=LawRatios())
             for name in ("qube_servo2", "qube_servo3", "long_pendulum")}
     ratios = [s.W / math.sqrt(s.w0_sq) for s in sets.values()]
     assert max(ratios) == pytest.approx(min(ratios), rel=1e-12)
@@ -350,3 +353,23 @@ def test_every_law_constant_is_documented_for_the_header():
     names = {item.name for item in dataclasses.fields(su.SwingUpSpec)}
     assert names == set(modes.LAW_FIELD_DOCS)
     assert all(doc and doc != name for name, doc in modes.LAW_FIELD_DOCS.items())
+
+
+def test_a_pendulum_heavy_for_its_motor_gets_the_heavy_ratios():
+    # the regime follows the motor's stall torque over the gravity torque at 90 degrees,
+    # computed here by hand from the shipped files: 0.05 / 0.0471 for the 24 cm pendulum
+    from qubegen.controller.law_ratios import HEAVY_RATIOS, HEAVY_TORQUE_RATIO, torque_ratio
+    long, servo2 = load_parameters("long_pendulum"), load_parameters("qube_servo2")
+    assert torque_ratio(long.kt, long.Rm, 10.0, long.mp, long.g, long.Lp) == pytest.approx(
+        (0.042 * 10.0 / 8.4) / (0.040 * 9.81 * 0.24 / 2.0), rel=1e-15)
+    assert torque_ratio(long.kt, long.Rm, 10.0, long.mp, long.g, long.Lp) < HEAVY_TORQUE_RATIO
+    assert su.swingup_spec(long) == su.swingup_spec(long, ratios=HEAVY_RATIOS)
+    w0 = math.sqrt(su.swingup_spec(long).w0_sq)
+    assert su.swingup_spec(long).W == pytest.approx(1.3 * w0, rel=1e-15)
+    # the QUBE-Servo 2 and 3 keep the tuned ratios, to the bit (generated/ is unchanged)
+    for name in ("qube_servo2", "qube_servo3"):
+        p = load_parameters(name)
+        assert su.swingup_spec(p) == su.swingup_spec(p, ratios=LawRatios())
+    assert torque_ratio(servo2.kt, servo2.Rm, 10.0, servo2.mp, servo2.g, servo2.Lp) > 3.0
+    # given ratios win over the regime
+    assert su.swingup_spec(long, ratios=LawRatios()).W == pytest.approx(0.808 * w0, rel=1e-15)

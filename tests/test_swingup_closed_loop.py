@@ -458,3 +458,15 @@ def test_the_other_shipped_sets_swing_up_and_the_c_equals_the_reference(name, bu
     c_run = simulate(plant, CController(spec, "double", build_dir), FROM_HANGING)
     np.testing.assert_array_equal(c_run.u, result.u)
     np.testing.assert_array_equal(c_run.flags, result.flags)
+
+
+def test_the_heavy_ratios_bring_most_24_cm_pendulums_up(build_dir):
+    # the 24 cm pendulum's set +-10 % from hanging (the C batch, noise and quantization):
+    # with the tuned ratios 54 % of 500 (seed 0, the README), with its heavy ratios 94 %
+    params = load_parameters("long_pendulum")
+    lin = linear_model(params, "quanser", "upright")
+    spec = spec_from_design(design(lin.A, lin.B, "lqr"), params, "quanser")
+    sets = sil.perturbed_parameter_sets(params, 100, spread=0.1, seed=0)
+    batch = sil.simulate_batch("quanser", spec, FROM_HANGING, sets, build_dir=build_dir)
+    stats = swingup_statistics(batch, spec.supervisor.arm_limit)
+    assert stats["success_rate"] >= 0.85 and stats["faults"] <= 1

@@ -3,7 +3,9 @@
 Kept apart from the law so that a tuner (``benchmarks/tune_swingup.py``) or
 an owner can change them as data: a :class:`LawRatios` is checked when it
 is made, and the law derives every constant of ``QUBE_SWINGUP_*`` from it
-and the model.
+and the model. Two sets ship: the tuned ``LawRatios()`` and
+:data:`HEAVY_RATIOS` for a pendulum heavy for its motor
+(:func:`default_ratios` picks one by :func:`torque_ratio`).
 """
 from dataclasses import dataclass, fields
 import math
@@ -61,3 +63,34 @@ class LawRatios:
                     f"ratios.{name}: expected a number > 0, got {getattr(self, name)!r}")
         if not 0.0 <= self.w_keep <= 1.0:
             raise ParameterError(f"ratios.w_keep: expected a number in [0, 1], got {self.w_keep!r}")
+
+
+#: The ratios for a pendulum heavy for its motor: the pump swings the arm
+#: further and faster (``w`` 1.3 instead of 0.808) and brakes it later
+#: (``k_soft`` 1.5); ``lead_extra`` -0.03 s keeps the prediction lead near
+#: the tuned one (60 against 63 ms on the 24 cm pendulum), which the larger
+#: arm speed's longer reversal time would otherwise lengthen. Optimal control
+#: brings such pendulums up with arm swings to the braking limit at 9-16
+#: rad/s, which the tuned ratios do not allow. Found by a grid search on the
+#: 24 cm pendulum's set +-10 % (seed 0), checked on seeds 1-3 (C batch, 500
+#: runs each): 93.8, 91.4, 94.0, 93.4 % against 54.0, 49.2, 54.8, 56.6 %.
+#: On the QUBE-Servo 2 they would cost 5 % (its range 97.4 -> 92.3 %, 27 arm-limit
+#: faults per 1,000: their arm travel), hence two sets.
+HEAVY_RATIOS = LawRatios(w=1.3, k_soft=1.5, lead_extra=-0.03)
+
+#: Below this motor-to-gravity torque ratio (:func:`torque_ratio`) a pendulum
+#: is heavy. The shipped sets: the 24 cm pendulum 1.06, the QUBE-Servo 2
+#: 3.27, the QUBE-Servo 3 3.68 (their +-10 % draws stay on their side).
+HEAVY_TORQUE_RATIO = 2.0
+
+
+def torque_ratio(kt, Rm, v_max, mp, g, Lp):
+    """The motor's stall torque at ``v_max``, ``kt v_max / Rm``, over the gravity torque at 90
+    degrees, ``mp g Lp / 2`` (dimensionless)."""
+    return (kt * v_max / Rm) / (mp * g * Lp / 2.0)
+
+
+def default_ratios(kt, Rm, v_max, mp, g, Lp):
+    """:data:`HEAVY_RATIOS` below :data:`HEAVY_TORQUE_RATIO`, else the tuned ``LawRatios()``."""
+    heavy = torque_ratio(kt, Rm, v_max, mp, g, Lp) < HEAVY_TORQUE_RATIO
+    return HEAVY_RATIOS if heavy else LawRatios()

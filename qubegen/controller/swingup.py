@@ -105,14 +105,14 @@ median 0.81 s, no fault. Every failure (26 of seed 0) is a pendulum never
 caught, with ``Dp >= 4.4e-4`` and a weaker motor, the pump's limit cycle
 short of the window at 10 V nearly all the time (11 V: 99.3 %).
 The shipped sets, 50 noise seeds: all caught and balanced, catch median
-``qube_servo2`` 3.6 s, ``qube_servo3`` 2.4 s, ``long_pendulum`` 4.1 s; the
+``qube_servo2`` 3.6 s, ``qube_servo3`` 2.4 s, ``long_pendulum`` 2.9 s; the
 QUBE-Servo 3 set +-10 %: 99.6-100.0 %. The paper's damping on every run:
-51.9 %; Quanser's: 100.0 %. The 24 cm pendulum's set +-10 %: 54.0 %, the
-law's own limit, not physics: its success follows kt/Rm over mp Lp (0 %
-at 0.9 of the nominal's, 99 % above 1.1), and optimal control swings 10
-of 10 of its failures up to rest, 9 within 2.1 s, with arm swings to the
-braking limit that this pump does not make (a lead 15 ms shorter: 61.6 %,
-but the QUBE-Servo 2's range 92.1 %).
+51.9 %; Quanser's: 100.0 %. The 24 cm pendulum's set +-10 %: 54.0 % with
+these ratios, the law's limit, not physics (optimal control swings 10 of
+10 of its failures up to rest, 9 within 2.1 s, with arm swings to the
+braking limit); a pendulum heavy for its motor therefore gets its own
+ratios (:data:`qubegen.controller.law_ratios.HEAVY_RATIOS`, a larger and
+later-braked arm swing): 91.4-94.0 % on seeds 0 to 3.
 
 Assumptions: the model of :mod:`qubegen.model.nonlinear` (``quanser``
 variant) with the nominal parameters in the servo; velocities from the
@@ -127,7 +127,7 @@ both, so nothing is initialised at the catch) are the supervisor's,
 from dataclasses import dataclass
 import math
 
-from qubegen.controller.law_ratios import LawRatios
+from qubegen.controller.law_ratios import LawRatios, default_ratios
 from qubegen.controller.reference import clamp
 from qubegen.errors import ParameterError
 from qubegen.model.params import Parameters
@@ -212,7 +212,8 @@ def swingup_spec(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3, ratios=None
     Ts : float
         Sample time in s (the relaxation counts samples).
     ratios : LawRatios, optional
-        The design ratios (default: ``LawRatios()``, the tuned ones).
+        The design ratios (default: :func:`qubegen.controller.law_ratios.default_ratios`,
+        the tuned ones, or the heavy pendulum's below its torque ratio).
 
     Raises
     ------
@@ -225,7 +226,8 @@ def swingup_spec(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3, ratios=None
         if isinstance(value, bool) or not isinstance(value, (int, float)) \
                 or not math.isfinite(value) or value <= 0.0:
             raise ParameterError(f"{name}: expected a finite number > 0, got {value!r}")
-    q = LawRatios() if ratios is None else ratios
+    q = default_ratios(params.kt, params.Rm, float(v_max), params.mp, params.g, params.Lp) \
+        if ratios is None else ratios
     if not isinstance(q, LawRatios):
         raise ParameterError(f"ratios: expected LawRatios or None, got {type(q).__name__}")
     p = params

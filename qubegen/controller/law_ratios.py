@@ -79,8 +79,9 @@ class LawRatios:
 HEAVY_RATIOS = LawRatios(w=1.3, k_soft=1.5, lead_extra=-0.03)
 
 #: Below this motor-to-gravity torque ratio (:func:`torque_ratio`) a pendulum
-#: is heavy. The shipped sets: the 24 cm pendulum 1.06, the QUBE-Servo 2
-#: 3.27, the QUBE-Servo 3 3.68 (their +-10 % draws stay on their side).
+#: is heavy. The shipped sets at 10 V: the 24 cm pendulum 1.06, the QUBE-Servo
+#: 2 3.27, the QUBE-Servo 3 3.68. The ratio is that of the set the controller
+#: is designed for (and its swing-up cap), not of the unit it meets.
 HEAVY_TORQUE_RATIO = 2.0
 
 

@@ -93,8 +93,7 @@ def whole_spec(params, ratios, supervisor):
     """
     lin = linear_model(params, "quanser", "upright")
     spec = balance_only(spec_from_design(design(lin.A, lin.B, "lqr"), params, "quanser"))
-    if default_ratios(params.kt, params.Rm, SWINGUP_V_MAX, params.mp, params.g,
-                      params.Lp) is HEAVY_RATIOS:
+    if default_ratios(params, SWINGUP_V_MAX) is HEAVY_RATIOS:
         ratios = HEAVY_RATIOS
     return with_supervisor(spec, params, ratios=ratios, **supervisor)
 

@@ -46,7 +46,7 @@ def cmd_codegen(args):
                           "closed_loop_poles": complex_pairs(poles), "built": built,
                           "swingup_check": None if check is None else
                           {**check.to_dict(), "swingup_v_max": swingup_cap(spec),
-                           "advice": _advice_text(check, advice, spec)}}, indent=2))
+                           "advice": advice}}, indent=2))
         return 0
     for path in paths:
         print(f"wrote {path}")
@@ -63,27 +63,25 @@ def cmd_codegen(args):
 
 
 def _swingup_check(params, variant, spec):
-    """The nominal run from hanging and, if it failed, the cap advice: ``(catch, advice)``.
+    """The nominal run from hanging and, if it failed, the cap advice's sentence:
+    ``(catch, advice)``; ``advice`` is None after a success.
 
     ``(None, None)`` for a balance-only spec and for a linear variant (no run from hanging).
     """
     from qubegen.model.eom import NONLINEAR_VARIANTS
-    from qubegen.sim.catch import cap_advice, nominal_swingup
+    from qubegen.sim.catch import cap_advice, cap_advice_text, nominal_swingup
     if spec.supervisor is None or variant not in NONLINEAR_VARIANTS:
         return None, None
     check = nominal_swingup(params, variant, spec)
-    return check, (None if check.success else cap_advice(params, variant, spec))
-
-
-def _advice_text(check, advice, spec):
-    from qubegen.sim.catch import cap_advice_text
-    return None if check.success else cap_advice_text(advice, spec)
+    if check.success:
+        return check, None
+    return check, cap_advice_text(cap_advice(params, variant, spec), spec)
 
 
 def swingup_check_text(catch, params, spec, advice):
     """One line on the nominal run from hanging, and whether it succeeded: ``(ok, text)``.
 
-    ``advice`` is :func:`qubegen.sim.catch.cap_advice`'s answer for a failed run.
+    ``advice`` is :func:`qubegen.sim.catch.cap_advice_text`'s sentence for a failed run.
     """
     run = (f"swing-up check (nominal {params.name}, 10 s from hanging, noise and quantization, "
            f"swing-up cap {swingup_cap(spec):g} V)")
@@ -92,4 +90,4 @@ def swingup_check_text(catch, params, spec, advice):
                       f"{catch.final_deviation_deg:.2g} deg from upright at the end, "
                       f"peak |theta| {catch.max_abs_theta:.3g} rad")
     why = "; ".join(catch.failures())
-    return False, f"warning: {run}: {why}; {_advice_text(catch, advice, spec)}"
+    return False, f"warning: {run}: {why}; {advice}"

@@ -29,6 +29,10 @@ def cmd_simulate(args):
     if args.step is None:  # the paper's step from upright; none while swinging up
         args.step = 0.0 if args.start == "hanging" else math.pi / 2
     if args.start == "hanging":  # a linear model about upright cannot start from hanging
+        if spec.supervisor is None:
+            raise QubegenError("--start hanging: expected the whole controller, got a "
+                               "balance-only gain (a given --K); design one with "
+                               "--method/--Q/--R instead")
         if args.linear:
             raise QubegenError("--start hanging: expected the nonlinear plant, got --linear "
                                "(the model linearized about upright)")
@@ -73,9 +77,6 @@ def _report_swingup(args, params, lin, spec, result, fault_bits):
     """``simulate --start hanging``: the catch, not the step; exit 1 unless it succeeded."""
     from qubegen.controller.spec import swingup_cap
     from qubegen.sim.catch import catch_metrics
-    if spec.supervisor is None:
-        raise QubegenError("--start hanging: expected the whole controller, got a balance-only "
-                           "gain (a given --K); design one with --method/--Q/--R instead")
     if args.csv:
         result.to_csv(args.csv)
     catch = catch_metrics(result, spec.supervisor.arm_limit, fault_bits)
@@ -128,7 +129,6 @@ def _plant_parameters(args, params):
 
 def _plant_options(args):
     """The start and the injected plant faults of ``simulate`` as SimOptions fields."""
-    import math
     from qubegen.sim.simulate import HANGING
     if args.end_stops is not None and not (math.isfinite(args.end_stops) and args.end_stops > 0):
         raise QubegenError(f"--end-stops: expected an angle > 0 in degrees, got {args.end_stops!r}")

@@ -360,9 +360,9 @@ def test_a_pendulum_heavy_for_its_motor_gets_the_heavy_ratios():
     # computed here by hand from the shipped files: 0.05 / 0.0471 for the 24 cm pendulum
     from qubegen.controller.law_ratios import HEAVY_RATIOS, HEAVY_TORQUE_RATIO, torque_ratio
     long, servo2 = load_parameters("long_pendulum"), load_parameters("qube_servo2")
-    assert torque_ratio(long.kt, long.Rm, 10.0, long.mp, long.g, long.Lp) == pytest.approx(
+    assert torque_ratio(long, 10.0) == pytest.approx(
         (0.042 * 10.0 / 8.4) / (0.040 * 9.81 * 0.24 / 2.0), rel=1e-15)
-    assert torque_ratio(long.kt, long.Rm, 10.0, long.mp, long.g, long.Lp) < HEAVY_TORQUE_RATIO
+    assert torque_ratio(long, 10.0) < HEAVY_TORQUE_RATIO
     assert su.swingup_spec(long) == su.swingup_spec(long, ratios=HEAVY_RATIOS)
     w0 = math.sqrt(su.swingup_spec(long).w0_sq)
     assert su.swingup_spec(long).W == pytest.approx(1.3 * w0, rel=1e-15)
@@ -370,6 +370,6 @@ def test_a_pendulum_heavy_for_its_motor_gets_the_heavy_ratios():
     for name in ("qube_servo2", "qube_servo3"):
         p = load_parameters(name)
         assert su.swingup_spec(p) == su.swingup_spec(p, ratios=LawRatios())
-    assert torque_ratio(servo2.kt, servo2.Rm, 10.0, servo2.mp, servo2.g, servo2.Lp) > 3.0
+    assert torque_ratio(servo2, 10.0) > 3.0
     # given ratios win over the regime
     assert su.swingup_spec(long, ratios=LawRatios()).W == pytest.approx(0.808 * w0, rel=1e-15)

@@ -85,13 +85,13 @@ HEAVY_RATIOS = LawRatios(w=1.3, k_soft=1.5, lead_extra=-0.03)
 HEAVY_TORQUE_RATIO = 2.0
 
 
-def torque_ratio(kt, Rm, v_max, mp, g, Lp):
-    """The motor's stall torque at ``v_max``, ``kt v_max / Rm``, over the gravity torque at 90
-    degrees, ``mp g Lp / 2`` (dimensionless)."""
-    return (kt * v_max / Rm) / (mp * g * Lp / 2.0)
+def torque_ratio(params, v_max):
+    """The motor's stall torque at ``v_max`` (V), ``kt v_max / Rm``, over the gravity torque at 90
+    degrees, ``mp g Lp / 2`` (dimensionless), of a :class:`qubegen.model.params.Parameters`."""
+    p = params
+    return (p.kt * v_max / p.Rm) / (p.mp * p.g * p.Lp / 2.0)
 
 
-def default_ratios(kt, Rm, v_max, mp, g, Lp):
+def default_ratios(params, v_max):
     """:data:`HEAVY_RATIOS` below :data:`HEAVY_TORQUE_RATIO`, else the tuned ``LawRatios()``."""
-    heavy = torque_ratio(kt, Rm, v_max, mp, g, Lp) < HEAVY_TORQUE_RATIO
-    return HEAVY_RATIOS if heavy else LawRatios()
+    return HEAVY_RATIOS if torque_ratio(params, v_max) < HEAVY_TORQUE_RATIO else LawRatios()

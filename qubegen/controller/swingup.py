@@ -226,8 +226,7 @@ def swingup_spec(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3, ratios=None
         if isinstance(value, bool) or not isinstance(value, (int, float)) \
                 or not math.isfinite(value) or value <= 0.0:
             raise ParameterError(f"{name}: expected a finite number > 0, got {value!r}")
-    q = default_ratios(params.kt, params.Rm, float(v_max), params.mp, params.g, params.Lp) \
-        if ratios is None else ratios
+    q = default_ratios(params, float(v_max)) if ratios is None else ratios
     if not isinstance(q, LawRatios):
         raise ParameterError(f"ratios: expected LawRatios or None, got {type(q).__name__}")
     p = params

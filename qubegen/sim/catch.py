@@ -42,7 +42,6 @@ class CatchMetrics:
         Largest ``|V_m|``, V.
     max_abs_theta : float
         Largest ``|theta|``, rad.
-    success : bool
     faults : tuple of str
         The latched fault's names (:data:`qubegen.controller.spec.FAULT_NAMES`),
         empty if none latched or none was given.
@@ -57,7 +56,6 @@ class CatchMetrics:
     fault_time: float
     max_voltage: float
     max_abs_theta: float
-    success: bool
     faults: tuple
     arm_limit: float
     diverged_at: float = None
@@ -80,10 +78,17 @@ class CatchMetrics:
             why.append(f"arm reached {self.max_abs_theta:.3g} rad (limit {self.arm_limit:g})")
         return why
 
+    @property
+    def success(self):
+        """bool: caught, within :data:`BALANCED_DEG` at the end, no fault, arm within its limit
+        (no :meth:`failures`)."""
+        return not self.failures()
+
     def to_dict(self):
-        """JSON-ready: ``nan`` becomes ``None``."""
-        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+        """JSON-ready, with ``success``: ``nan`` becomes ``None``."""
+        data = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                 for k, v in asdict(self).items()}
+        return {**data, "success": self.success}
 
 
 def _first_time(result, flag):
@@ -107,11 +112,9 @@ def catch_metrics(result, arm_limit, fault_bits=0):
     catch, fault = _first_time(result, FLAG_BALANCING), _first_time(result, FLAG_FAULT)
     max_theta = float(np.max(np.abs(result.x[:n + 1, 0])))
     final_deg = math.degrees(final) if math.isfinite(final) else math.inf
-    success = (math.isfinite(catch) and final_deg <= BALANCED_DEG and math.isnan(fault)
-               and max_theta <= arm_limit)
     return CatchMetrics(catch_time=catch, final_deviation_deg=final_deg, fault_time=fault,
                         max_voltage=float(np.max(np.abs(result.u[:n]))) if n else 0.0,
-                        max_abs_theta=max_theta, success=bool(success),
+                        max_abs_theta=max_theta,
                         faults=tuple(name for name, bit in FAULT_NAMES if fault_bits & bit),
                         arm_limit=float(arm_limit), diverged_at=result.diverged_at)
 

@@ -373,3 +373,18 @@ def test_a_pendulum_heavy_for_its_motor_gets_the_heavy_ratios():
     assert torque_ratio(servo2, 10.0) > 3.0
     # given ratios win over the regime
     assert su.swingup_spec(long, ratios=LawRatios()).W == pytest.approx(0.808 * w0, rel=1e-15)
+
+
+def test_the_prediction_lead_keeps_the_10_v_reversal_time_below_10_v():
+    # by hand from the shipped file: the filter lag, the reversal of the pump's arm speed
+    # W = 0.808 w0 at the stall torque of max(V_max, 10 V), and the tuned extra (tuned ratios
+    # throughout: below 6.1 V the QUBE-Servo 2 is a heavy pendulum for its motor)
+    def lead_by_hand(volts):
+        J = P.Jp + P.mp * P.Lp ** 2 / 4.0
+        w0 = math.sqrt(P.mp * P.g * P.Lp / 2.0 / J)
+        J_a = P.Jr + P.mp * P.Lr ** 2
+        return 1.0 / 50.0 + 0.808 * w0 * J_a / (P.kt * volts / P.Rm) - 0.00083
+    for cap in (4.0, 8.0, 10.0):
+        assert su.swingup_spec(P, v_max=cap, ratios=LawRatios()).t_lead == pytest.approx(lead_by_hand(10.0), rel=1e-13)
+    for cap in (12.0, 15.0):
+        assert su.swingup_spec(P, v_max=cap, ratios=LawRatios()).t_lead == pytest.approx(lead_by_hand(cap), rel=1e-13)

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from qubegen.codegen.build import CController
-from qubegen.controller.from_design import spec_from_design
+from qubegen.controller.from_design import spec_from_design, with_supervisor
 from qubegen.controller.reference import ReferenceController
 from qubegen.controller.spec import (FAULT_ARM_LIMIT, FAULT_SENSOR, FAULT_STALL, FLAG_BALANCING,
                                      FLAG_FAULT, FLAG_SWINGING, sample_count)
@@ -458,6 +458,20 @@ def test_the_other_shipped_sets_swing_up_and_the_c_equals_the_reference(name, bu
     c_run = simulate(plant, CController(spec, "double", build_dir), FROM_HANGING)
     np.testing.assert_array_equal(c_run.u, result.u)
     np.testing.assert_array_equal(c_run.flags, result.flags)
+
+
+def test_a_lower_swing_up_cap_still_brings_the_qube_servo_3_up(build_dir):
+    # the QUBE-Servo 3's set +-10 % at 8 V (C batch, noise and quantization): with the
+    # prediction lead scaled as 1 / V_max 6.5 % of 200 (seed 0, over-pumped), with the
+    # 10 V lead 99.5 %
+    params = load_parameters("qube_servo3")
+    lin = linear_model(params, "quanser", "upright")
+    spec = with_supervisor(spec_from_design(design(lin.A, lin.B, "lqr"), params, "quanser"),
+                           params, v_max=8.0)
+    sets = sil.perturbed_parameter_sets(params, 100, spread=0.1, seed=0)
+    batch = sil.simulate_batch("quanser", spec, FROM_HANGING, sets, build_dir=build_dir)
+    stats = swingup_statistics(batch, spec.supervisor.arm_limit)
+    assert stats["success_rate"] >= 0.95
 
 
 def test_the_heavy_ratios_bring_most_24_cm_pendulums_up(build_dir):

@@ -19,8 +19,10 @@ from qubegen.design.placement import format_complex, parse_poles
 from qubegen.errors import DesignError
 
 METHODS = ("lqr", "acker", "dlqr", "lqi")
-#: Smallest swing-up cap ``--swingup-v-max`` takes, V: below it the law's arm
-#: reversal time, the lead it predicts over, runs away.
+#: Smallest swing-up cap ``--swingup-v-max`` takes, V: a smaller one is a typo,
+#: not a design (at 1 V the strongest shipped set, the QUBE-Servo 3, swings
+#: 22 degrees from hanging; ``qubegen simulate --params qube_servo3 --start
+#: hanging --swingup-v-max 1``).
 SWINGUP_CAP_MIN = 1.0
 
 

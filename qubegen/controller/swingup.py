@@ -26,8 +26,10 @@ The law (one sample; ``J = Jp + mp Lp^2 / 4``, ``mgl = mp g Lp / 2``,
    = dp_weight Dp``: moving with the pendulum through the bottom halves its
    damping loss), on the state predicted ``t_lead`` ahead (``alpha + t_lead
    alpha_dot + t_lead^2/2 a``, ``w + t_lead a``, ``a = -w0^2 sin alpha``):
-   the filters lag ``1/omega_f``, an arm reversal at ``V_max`` takes ``W J_a
-   Rm / (kt V_max)``.
+   the filters lag ``1/omega_f``, an arm reversal takes ``W J_a Rm / (kt
+   V_lead)``, ``V_lead = max(V_max, 10 V)``: below the 10 V design cap the
+   arm's reversals do not slow as ``1 / V_max`` (measured: the longer lead
+   over-pumps, see *Result*).
 3. Arm speed reference ``r = W g sat(B / B0)``, energy gain ``g = sat((E_t -
    E) / (band E_up))``, target ``E_t = E_up (1 + margin (1 + cos alpha) / 2
    (1 - margin_ramp f) G)``: higher at the bottom than at the top, it pays
@@ -113,6 +115,15 @@ these ratios, the law's limit, not physics (optimal control swings 10 of
 braking limit); a pendulum heavy for its motor therefore gets its own
 ratios (:data:`qubegen.controller.law_ratios.HEAVY_RATIOS`, a larger and
 later-braked arm swing): 91.4-94.0 % on seeds 0 to 3.
+Below the 10 V cap the lead stays the 10 V one (C batch, seeds 0 and 1,
+success with the lead scaled as ``1 / V_max`` -> kept): the QUBE-Servo 3
+set +-10 % (200 runs) at 6 V 0 -> 95.0, 92.5 %, 7 V 0 -> 98.5, 98.5 %,
+8 V 6.5, 7.5 -> 99.5, 99.5 %, 9 V 99.0, 96.0 -> 100, 99.5 %; the QUBE-Servo
+2's range (400 runs) at 6 V 0.2 -> 36.0, 35.0 %, 8 V 62.3, 61.5 -> 75.0,
+75.5 %. Above it the scaled lead is kept: the 10 V lead at 12 and 14 V
+lifts the QUBE-Servo 2's range (99.5 -> 100, 97.5 -> 99.0 %) but slows the
+QUBE-Servo 3's catch (median 0.88 -> 1.94 s at 12 V) and costs the 24 cm
+pendulum 3 % at 14 V.
 
 Assumptions: the model of :mod:`qubegen.model.nonlinear` (``quanser``
 variant) with the nominal parameters in the servo; velocities from the
@@ -236,12 +247,12 @@ def swingup_spec(params, v_max=SWINGUP_V_MAX, omega_f=50.0, Ts=1e-3, ratios=None
     m_c = p.mp * p.Lp * p.Lr / 2.0          # arm-pendulum coupling (M12 / cos alpha)
     w0_sq = mgl / J                         # hanging frequency^2 with the arm held
     J_a = p.Jr + p.mp * p.Lr ** 2           # arm inertia with the pendulum at its tip
-    torque_max = p.kt * v_max / p.Rm        # stall torque at v_max
+    torque_lead = p.kt * max(v_max, SWINGUP_V_MAX) / p.Rm  # stall torque the lead assumes
     w0 = math.sqrt(w0_sq)
     loss = 2.0 * p.Dp / (J * w0)            # damping loss bottom to top, over E_up
     c_s = p.mp * p.Lp ** 2 / 4.0            # the centrifugal coefficient of the pendulum
     W = q.w * w0                            # arm speed amplitude of the pump
-    t_lead = 1.0 / omega_f + W * J_a / torque_max + q.lead_extra  # filter lag + reversal time
+    t_lead = 1.0 / omega_f + W * J_a / torque_lead + q.lead_extra  # filter lag + reversal time
     n_relax, n_grow = float(math.ceil(q.t_relax / Ts)), float(math.ceil(q.t_grow / Ts))
     return SwingUpSpec(
         V_max=v_max, J=J, mgl=mgl, E_up=2.0 * mgl, m_c=m_c, kappa=m_c / J, w0_sq=w0_sq,

@@ -3,7 +3,9 @@
 The map, lowest layer first. A module may import its own subpackage, any
 subpackage listed before its own, and the base modules
 ``qubegen.errors`` (the exception hierarchy), ``qubegen.fileio`` (safe
-output writes) and ``qubegen.png`` (figures as deterministic PNG); ``pipeline.py`` (``qubegen all``) and ``cli.py`` sit on top.
+output writes) and ``qubegen.png`` (figures as deterministic PNG); ``pipeline.py`` (``qubegen all``) and ``cli.py`` sit on top,
+``cli.py`` over the ``commands*.py`` handlers and ``cli_values.py`` (each
+flag's value range, checked by argparse where it is typed).
 ``tests/test_layout.py`` reads this list and enforces it.
 
 ``qubegen.data``        shipped data: parameter sets (TOML) and the paper's printed numbers; imports nothing

@@ -7,9 +7,11 @@ with one line; 141 standard output closed by its reader (``| head``), quietly,
 as other command-line tools end on SIGPIPE.
 """
 import argparse
+import math
 import os
 import sys
 
+from qubegen.cli_values import duration, integer, join_negative_values, name, real
 from qubegen.commands import cmd_all, cmd_analyze, cmd_design, cmd_model, cmd_paper
 from qubegen.commands_codegen import cmd_codegen
 from qubegen.commands_simulate import cmd_simulate
@@ -30,7 +32,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _add_params(p, variants=VARIANTS):
-    p.add_argument("--params", metavar="FILE", default=None,
+    p.add_argument("--params", metavar="FILE", default=None, type=name("a parameter file"),
                    help="parameter file (TOML) or shipped set name (default: qube_servo2)")
     p.add_argument("--variant", choices=variants, default="quanser",
                    help="model variant (default: quanser)")
@@ -48,7 +50,7 @@ def _design_flags(p):
 
 
 def _swingup_cap_flag(p):
-    p.add_argument("--swingup-v-max", type=float, default=None, metavar="V",
+    p.add_argument("--swingup-v-max", type=real(), default=None, metavar="V",
                    help="the swing-up's voltage cap QUBE_SWINGUP_V_MAX in V, the law derived "
                         "for it (default: 10; 1 to V_max = 15): a pendulum heavy for its "
                         "motor may need more; check the arm's travel with montecarlo "
@@ -59,30 +61,33 @@ def _simulate_flags(p):
     _design_flags(p)
     _swingup_cap_flag(p)
     p.add_argument("--K", metavar="k1,k2,k3,k4", help="use this gain instead of a design")
-    p.add_argument("--step", type=float, default=None,
-                   help="step of theta_r in rad at 1 s (default: pi/2; 0 from hanging)")
-    p.add_argument("--duration", type=float, default=10.0, help="simulated time in s (default: 10)")
+    p.add_argument("--step", type=real(-math.pi, math.pi, unit="rad"), default=None,
+                   help="step of theta_r in rad at 1 s, |step| <= pi (default: pi/2; 0 from "
+                        "hanging)")
+    p.add_argument("--duration", type=duration, default=10.0,
+                   help="simulated time in s (default: 10)")
     p.add_argument("--noise", action=argparse.BooleanOptionalAction, default=True,
                    help="measurement noise, std 0.001 rad held 10 ms (default: on)")
     p.add_argument("--quantize", action=argparse.BooleanOptionalAction, default=True,
                    help="encoder quantization, 2048 counts/rev (default: on)")
     p.add_argument("--linear", action="store_true", help="simulate the linear model instead")
-    p.add_argument("--seed", type=int, default=0, help="noise seed (default: 0)")
-    p.add_argument("--csv", metavar="FILE",
+    p.add_argument("--seed", type=integer(0), default=0, help="noise seed (default: 0)")
+    p.add_argument("--csv", metavar="FILE", type=name("a file name or '-'"),
                    help="write the trajectory as CSV ('-': standard output, the text to stderr)")
-    p.add_argument("--plot", metavar="DIR",
+    p.add_argument("--plot", metavar="DIR", type=name("a folder"),
                    help="write Figures 3 and 4 (from hanging: swingup.png) as PNG into DIR")
     p.add_argument("--start", choices=("upright", "hanging"), default="upright",
                    help="upright (default), or hanging at rest: the swing-up brings it up")
-    p.add_argument("--end-stops", type=float, metavar="DEG",
+    p.add_argument("--end-stops", type=real(0.0, 180.0, above=True, unit="deg"), metavar="DEG",
                    help="inelastic end stops of the arm at |theta| = DEG (default: none)")
-    p.add_argument("--block-arm", type=float, metavar="T", help="the arm is blocked from T s")
-    p.add_argument("--encoder-loss", type=float, metavar="T",
+    p.add_argument("--block-arm", type=real(0.0, unit="s"), metavar="T",
+                   help="the arm is blocked from T s")
+    p.add_argument("--encoder-loss", type=real(0.0, unit="s"), metavar="T",
                    help="both encoders read NaN from T s")
     p.add_argument("--push", metavar="T,DALPHA", help="push the pendulum: DALPHA rad/s at T s")
-    p.add_argument("--arm-torque", type=float, default=0.0, metavar="NM",
+    p.add_argument("--arm-torque", type=real(unit="N m"), default=0.0, metavar="NM",
                    help="a constant disturbance torque on the arm, N m (default: 0)")
-    p.add_argument("--coulomb-arm", type=float, default=None, metavar="NM",
+    p.add_argument("--coulomb-arm", type=real(0.0, unit="N m"), default=None, metavar="NM",
                    help="the arm's Coulomb friction torque Cr, N m (default: the parameter set's)")
 
 
@@ -91,7 +96,8 @@ def _codegen_flags(p):
     _swingup_cap_flag(p)
     p.add_argument("--K", metavar="k1,k2,k3,k4", help="use this gain instead of a design")
     p.add_argument("--float", action="store_true", help="single precision (qube_real_t = float)")
-    p.add_argument("--out", metavar="DIR", required=True, help="directory for qube_controller.h/.c")
+    p.add_argument("--out", metavar="DIR", required=True, type=name("a folder"),
+                   help="directory for qube_controller.h/.c")
     p.add_argument("--build", action="store_true", help="also compile it with cffi into build/")
     p.add_argument("--allow-unstable", action="store_true",
                    help="generate even a gain that does not stabilize the linear model")
@@ -103,7 +109,7 @@ def _all_flags(p):
     _add_params(p, variants=("quanser", "rigid"))
     _add_design(p)
     p.add_argument("--K", metavar="k1,k2,k3,k4", help="use this gain instead of a design")
-    p.add_argument("--out", metavar="DIR", default="out",
+    p.add_argument("--out", metavar="DIR", default="out", type=name("a folder"),
                    help="output folder (default: out); it keeps only this run's files")
     check = p.add_mutually_exclusive_group()
     check.add_argument("--derive-check", action="store_true",
@@ -119,55 +125,62 @@ def _gain_flags(p):
 
 def _robustness_flags(p):
     _gain_flags(p)
-    p.add_argument("--plot", metavar="DIR", help="write loop_gain.png and disk_margin.png into DIR")
+    p.add_argument("--plot", metavar="DIR", type=name("a folder"),
+                   help="write loop_gain.png and disk_margin.png into DIR")
 
 
 def _montecarlo_flags(p):
     _gain_flags(p)
     _swingup_cap_flag(p)
-    p.add_argument("--runs", type=int, default=1000, help="perturbed pendulums (default: 1000)")
-    p.add_argument("--spread", type=float, default=0.1,
+    p.add_argument("--runs", type=integer(1), default=1000,
+                   help="perturbed pendulums (default: 1000)")
+    p.add_argument("--spread", type=real(0.0, 1.0, below=True), default=0.1,
                    help="largest relative change of each parameter but g (default: 0.1)")
     p.add_argument("--start", choices=("upright", "hanging"), default="upright",
                    help="where each run starts (default: upright, the pi/2 step at 1 s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the draws and the noise")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--seed", type=integer(0), default=0, help="seed of the draws and the noise")
+    p.add_argument("--workers", type=integer(1), default=None,
                    help="worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on this dask.distributed scheduler (tcp://host:8786)")
-    p.add_argument("--plot", metavar="FILE", help="write the histograms as PNG")
+    p.add_argument("--plot", metavar="FILE", type=name("a file name"),
+                   help="write the histograms as PNG")
 
 
 def _tune_flags(p):
     _add_params(p, variants=("quanser", "rigid"))
-    p.add_argument("--requirements", metavar="FILE", default=None,
+    p.add_argument("--requirements", metavar="FILE", default=None, type=name("a file name"),
                    help="requirements and targets (TOML; default: qubegen/data/requirements.toml)")
-    p.add_argument("--robust", type=int, default=0, metavar="N",
+    p.add_argument("--robust", type=integer(0), default=0, metavar="N",
                    help="take the worst case over N perturbed pendulums (+-10 %%; default 0)")
     p.add_argument("--method", choices=("gradient", "derivative-free"), default="gradient",
                    help="gradient (CasADi surrogate and dK/dQ) or SciPy's differential evolution")
-    p.add_argument("--seed", type=int, default=0, help="seed of the noise, pendulums and search")
-    p.add_argument("--plot", metavar="FILE", help="write the settling-time/voltage front as PNG")
+    p.add_argument("--seed", type=integer(0), default=0,
+                   help="seed of the noise, pendulums and search")
+    p.add_argument("--plot", metavar="FILE", type=name("a file name"),
+                   help="write the settling-time/voltage front as PNG")
 
 
 def _experiment_flags(p):
     p.add_argument("kind", choices=("free-swing", "staircase", "multisine"),
                    help="free swing (motor off), voltage staircase, or multisine (hanging)")
-    p.add_argument("--params", metavar="FILE", default=None,
+    p.add_argument("--params", metavar="FILE", default=None, type=name("a parameter file"),
                    help="the prior the signal is checked on (default: qube_servo2)")
-    p.add_argument("--out", metavar="FILE", required=True,
+    p.add_argument("--out", metavar="FILE", required=True, type=name("a file name or '-'"),
                    help="the CSV of voltages at 1 kHz ('-': standard output)")
-    p.add_argument("--seed", type=int, default=0, help="the multisine's phases (default: 0)")
+    p.add_argument("--seed", type=integer(0), default=0,
+                   help="the multisine's phases (default: 0)")
 
 
 def _identify_flags(p):
-    p.add_argument("logs", nargs="+", metavar="LOG",
+    p.add_argument("logs", nargs="+", metavar="LOG", type=name("a log file"),
                    help="logged runs: CSV with t, V_m, theta, alpha (as simulate --csv writes)")
-    p.add_argument("--params", metavar="PRIOR", default=None,
+    p.add_argument("--params", metavar="PRIOR", default=None, type=name("a parameter file"),
                    help="the prior parameter set (default: qube_servo2)")
-    p.add_argument("--out", metavar="FILE.toml", required=True,
+    p.add_argument("--out", metavar="FILE.toml", required=True, type=name("a file name"),
                    help="the identified parameter file (every command takes it)")
-    p.add_argument("--plot", metavar="FILE", help="write the validation figure as PNG")
+    p.add_argument("--plot", metavar="FILE", type=name("a file name"),
+                   help="write the validation figure as PNG")
 
 
 def _pil_flags(p):
@@ -175,7 +188,7 @@ def _pil_flags(p):
                    help="emulated microcontroller (default: all)")
     p.add_argument("--build", default="all", choices=("float", "double", "all"),
                    help="qube_real_t (default: every build the target has)")
-    p.add_argument("--closed-loop", type=float, default=10.0, metavar="S",
+    p.add_argument("--closed-loop", type=real(0.0, 3600.0, unit="s"), default=10.0, metavar="S",
                    help="closed-loop seconds on the emulator (default 10; 0: none)")
     p.add_argument("--install", action="store_true",
                    help="install missing cross tools with apt-get (root only)")
@@ -243,28 +256,10 @@ def _add_design(p):
                    help="poles for acker, e.g. -5,-8.8+5j,-8.8-5j,-10 (the default, eq (28))")
 
 
-#: Options whose values may start with '-' (negative numbers): `--poles -5,...`
-#: is read as `--poles=-5,...` rather than as an unknown option.
-_VALUE_OPTIONS = ("--poles", "--Q", "--R", "--K", "--step", "--push", "--arm-torque",
-                  "--coulomb-arm", "--swingup-v-max")
-
-
-def _join_values(argv):
-    out = []
-    it = iter(argv)
-    for arg in it:
-        if arg in _VALUE_OPTIONS:
-            value = next(it, None)
-            out.append(arg if value is None else f"{arg}={value}")
-        else:
-            out.append(arg)
-    return out
-
-
 def main(argv=None):
     """Run the CLI; returns the exit code (see the module docstring)."""
     try:
-        argv = _join_values(sys.argv[1:] if argv is None else list(argv))
+        argv = join_negative_values(sys.argv[1:] if argv is None else list(argv))
         args = build_parser().parse_args(argv)
         return args.handler(args)
     except QubegenError as exc:

@@ -92,6 +92,12 @@ def request_from_args(args):
                                     getattr(args, "K", None))
 
 
+def gain_flags(args):
+    """The gain as the user asked for it, for messages: ``--K 0.0,43.6,...``, ``--R 4``, or
+    the paper's design when no flag was given."""
+    return request_from_args(args).flags() or "the paper's LQR design (no --K, --method, --Q, --R)"
+
+
 def spec_from_args(args, params, lin):
     """The controller spec of ``--K`` (a given gain) or of the requested design: balance-only
     for ``--balance-only``, its swing-up law derived for ``--swingup-v-max`` (where the
@@ -173,6 +179,20 @@ def folder_flag(path, flag, make=True):
             raise QubegenError(f"{flag}: expected a writable folder, got {path!r} "
                                f"({exc.strerror})") from exc
     return folder
+
+
+def file_flag(path, flag):
+    """``path`` if a ``flag`` can write a file there (its folder exists, it is not a folder),
+    else one line naming the flag: checked before the work, not after ten seconds of it."""
+    from pathlib import Path
+    target = Path(path)
+    if target.is_dir():
+        raise QubegenError(f"{flag}: expected a file name, got {path!r}, which is a folder")
+    folder = target.parent
+    if not folder.is_dir():
+        raise QubegenError(f"{flag}: expected a file in an existing folder, got {path!r} "
+                           f"(no folder {str(folder)!r})")
+    return path
 
 
 def cmd_paper(args):

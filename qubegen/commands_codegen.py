@@ -12,7 +12,7 @@ import sys
 
 import numpy as np
 
-from qubegen.commands import complex_pairs, folder_flag, load_model, spec_from_args
+from qubegen.commands import complex_pairs, folder_flag, gain_flags, load_model, spec_from_args
 from qubegen.controller.spec import swingup_cap
 from qubegen.errors import QubegenError
 
@@ -26,14 +26,15 @@ def cmd_codegen(args):
     with np.errstate(over="ignore", invalid="ignore"):  # overflow is refused just below
         closed_loop = lin.A - lin.B @ np.array(spec.K)[None, :]
     if not np.all(np.isfinite(closed_loop)):
-        raise QubegenError(f"K: expected gains whose closed loop A - BK is finite, got "
-                           f"K = {list(spec.K)} (A - BK overflows double precision)")
+        raise QubegenError(f"{gain_flags(args)}: expected gains whose closed loop A - BK is "
+                           f"finite, got K = {list(spec.K)} (A - BK overflows double precision)")
     poles = np.linalg.eigvals(closed_loop)
     if max(poles.real) >= 0 and not args.allow_unstable:
         raise QubegenError(
-            "K: the closed loop A - BK is unstable on the linear model (poles "
+            f"{gain_flags(args)}: expected a stable closed loop A - BK on the linear model, got "
+            "poles "
             + ", ".join(f"{z:.4g}" for z in poles)
-            + "); pass --allow-unstable to generate it anyway")
+            + " (pass --allow-unstable to generate it anyway)")
     real = "float" if args.float else "double"
     paths = render_controller(spec, folder_flag(args.out, "--out"), real)
     built = None

@@ -6,12 +6,15 @@ writes a parameter file that every command takes with ``--params``.
 """
 import json
 
+from qubegen.commands import file_flag
 from qubegen.errors import QubegenError
 
 
 def cmd_experiment(args):
     """``qubegen experiment KIND --out FILE``: one input signal as CSV at 1 kHz."""
     from qubegen.identify.experiments import experiment
+    if args.out != "-":
+        file_flag(args.out, "--out")
     result = experiment(args.kind, args.params, args.out, seed=args.seed)
     if args.json:
         print(json.dumps(result.to_json(), indent=2, allow_nan=False))
@@ -25,6 +28,9 @@ def cmd_identify(args):
     from qubegen.identify.run import identify
     if not args.logs:
         raise QubegenError("LOG: expected at least one logged run (CSV)")
+    for path, flag in ((args.out, "--out"), (args.plot, "--plot")):
+        if path is not None:  # before the fit writes anything
+            file_flag(path, flag)
     result = identify(args.logs, args.params, args.out, figure=args.plot)
     if args.json:
         print(json.dumps(result.to_json(), indent=2, allow_nan=False))

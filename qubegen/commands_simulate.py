@@ -14,34 +14,25 @@ from qubegen.commands import folder_flag, load_model, spec_from_args
 from qubegen.errors import QubegenError
 from qubegen.model.eom import check_variant
 
+#: Largest ``--push`` in rad/s: the plant's 0.25 ms Runge-Kutta substep then turns the
+#: pendulum at most 0.025 rad, which it integrates accurately (a hammer blow is not a push).
+MAX_PUSH = 100.0
+
 
 def cmd_simulate(args):
     """``qubegen simulate``: the fixed-step closed loop and its step metrics; exit 1 on a failed
     requirement."""
     from qubegen.sim.metrics import check_requirements, step_metrics
-    from qubegen.sim.simulate import SimOptions
     from qubegen.controller.reference import ReferenceController
     from qubegen.sim.closed_loop import closed_loop, plant_for
     params, lin = load_model(args)
     spec = spec_from_args(args, params, lin)
     if args.plot is not None:  # refused before the CSV is written
         folder_flag(args.plot, "--plot", make=False)
-    if args.step is None:  # the paper's step from upright; none while swinging up
-        args.step = 0.0 if args.start == "hanging" else math.pi / 2
-    if args.start == "hanging":  # a linear model about upright cannot start from hanging
-        if spec.supervisor is None:
-            raise QubegenError("--start hanging: expected the whole controller, got a "
-                               "balance-only gain (a given --K); design one with "
-                               "--method/--Q/--R instead")
-        if args.linear:
-            raise QubegenError("--start hanging: expected the nonlinear plant, got --linear "
-                               "(the model linearized about upright)")
-        check_variant(lin.variant, nonlinear=True)
-    options = SimOptions(duration=args.duration, step_size=args.step, noise=args.noise,
-                         quantize=args.quantize, seed=args.seed, **_plant_options(args))
-    _check_fault_samples(args, options)
-    plant = plant_for(_plant_parameters(args, params), lin.variant, lin if args.linear else None,
-                      arm_torque=_torque(args.arm_torque, "--arm-torque"))
+    options = _sim_options(args, spec, lin)
+    plant = plant_for(_plant_parameters(args, params, spec.V_max), lin.variant,
+                      lin if args.linear else None,
+                      arm_torque=_torque(args.arm_torque, "--arm-torque", params, spec.V_max))
     controller = ReferenceController(spec)
     result = closed_loop(plant, spec, options, controller)
     if args.start == "hanging":
@@ -71,6 +62,35 @@ def cmd_simulate(args):
     for path in ([args.csv] if args.csv else []) + list(figures):
         print(f"wrote {path}", file=out)
     return 0 if passed else 1
+
+
+def _sim_options(args, spec, lin):
+    """The run's SimOptions from the flags, refused here if the start cannot make sense."""
+    from qubegen.sim.simulate import ENCODER_QUANTUM, SimOptions
+    if args.step is None:  # the paper's step from upright; none while swinging up
+        args.step = 0.0 if args.start == "hanging" else math.pi / 2
+    if args.start == "upright" and abs(args.step) < ENCODER_QUANTUM:
+        # the step metrics divide by the step: below one count they measure the encoder
+        raise QubegenError(f"--step: expected |step| >= one encoder count, {ENCODER_QUANTUM:.6g} "
+                           f"rad, from upright, got {args.step!r}")
+    if args.start == "hanging":  # a linear model about upright cannot start from hanging
+        if spec.supervisor is None:
+            raise QubegenError("--start hanging: expected the whole controller, got a "
+                               "balance-only gain (a given --K); design one with "
+                               "--method/--Q/--R instead")
+        if args.linear:
+            raise QubegenError("--start hanging: expected the nonlinear plant, got --linear "
+                               "(the model linearized about upright)")
+        check_variant(lin.variant, nonlinear=True)
+    options = SimOptions(duration=args.duration, step_size=args.step, noise=args.noise,
+                         quantize=args.quantize, seed=args.seed, **_plant_options(args))
+    _check_fault_samples(args, options)
+    if args.start == "upright" and options.step_index > options.n_steps - 2:
+        # the step metrics need the response: refused before the run, not after it
+        raise QubegenError(f"--duration: expected a run of more than {options.step_time:g} s "
+                           f"plus two samples (the step at {options.step_time:g} s and its "
+                           f"response) from upright, got {args.duration!r}")
+    return options
 
 
 def _report_swingup(args, params, lin, spec, result, fault_bits):
@@ -108,15 +128,22 @@ def _report_swingup(args, params, lin, spec, result, fault_bits):
     return 0 if catch.success else 1
 
 
-def _torque(value, flag, low=-math.inf):
-    """A torque flag's value in N m, finite and at least ``low``."""
-    if not (math.isfinite(value) and value >= low):
-        bound = "a finite torque" if low == -math.inf else f"a finite torque >= {low:g}"
-        raise QubegenError(f"{flag}: expected {bound} in N m, got {value!r}")
+def _torque(value, flag, params, v_max):
+    """A torque flag's value in N m, at most the motor's stall torque at the balance cap ``v_max``
+    (V, the spec's ``V_max``).
+
+    A larger disturbance or friction is more than the motor can ever answer:
+    the run would only show the arm driven away (or never moving).
+    """
+    stall = params.kt * v_max / params.Rm
+    if not abs(value) <= stall:
+        raise QubegenError(f"{flag}: expected a torque within +-{stall:.4g} N m (the motor's "
+                           f"stall torque at {v_max:g} V, kt V / Rm of {params.name}), "
+                           f"got {value!r}")
     return value
 
 
-def _plant_parameters(args, params):
+def _plant_parameters(args, params, v_max):
     """The simulated plant's parameters: ``params`` with ``--coulomb-arm`` as Cr, if given.
 
     Only the plant changes: the design and the controller's provenance keep
@@ -124,34 +151,24 @@ def _plant_parameters(args, params):
     """
     if args.coulomb_arm is None:
         return params
-    return params.replace(Cr=_torque(args.coulomb_arm, "--coulomb-arm", low=0.0))
+    return params.replace(Cr=_torque(args.coulomb_arm, "--coulomb-arm", params, v_max))
 
 
 def _plant_options(args):
     """The start and the injected plant faults of ``simulate`` as SimOptions fields."""
     from qubegen.sim.simulate import HANGING
-    if args.end_stops is not None and not (math.isfinite(args.end_stops) and args.end_stops > 0):
-        raise QubegenError(f"--end-stops: expected an angle > 0 in degrees, got {args.end_stops!r}")
     options = {"end_stops": None if args.end_stops is None else math.radians(args.end_stops),
-               "block_time": _fault_time(args.block_arm, "--block-arm"),
-               "encoder_loss_time": _fault_time(args.encoder_loss, "--encoder-loss")}
+               "block_time": args.block_arm, "encoder_loss_time": args.encoder_loss}
     if args.start == "hanging":
         options["x0"] = HANGING
     if args.push is not None:
         from qubegen.design.gain import parse_vector
         push = parse_vector(args.push, "--push")
-        if len(push) != 2:
-            raise QubegenError(f"--push: expected T,DALPHA (s, rad/s), got {args.push!r}")
-        _fault_time(push[0], "--push")
+        if len(push) != 2 or not push[0] >= 0.0 or not abs(push[1]) <= MAX_PUSH:
+            raise QubegenError(f"--push: expected T,DALPHA with T >= 0 s and |DALPHA| <= "
+                               f"{MAX_PUSH:g} rad/s, got {args.push!r}")
         options["push"] = push
     return options
-
-
-def _fault_time(value, flag):
-    """A fault flag's time in s: finite and not negative (checked against the run later)."""
-    if value is not None and not (math.isfinite(value) and value >= 0.0):
-        raise QubegenError(f"{flag}: expected a time in s >= 0, got {value!r}")
-    return value
 
 
 def _check_fault_samples(args, options):
@@ -179,7 +196,7 @@ def _print_run(out, args, params, lin, spec, linear, result, metrics, requiremen
           f"K = [{', '.join(f'{k:.6g}' for k in spec.K)}] (V/rad, V s/rad){integral}", file=out)
     if args.arm_torque or args.coulomb_arm is not None:
         print(f"disturbance on the arm: constant torque {args.arm_torque:g} N m, Coulomb "
-              f"friction Cr = {_plant_parameters(args, params).Cr:g} N m", file=out)
+              f"friction Cr = {_plant_parameters(args, params, spec.V_max).Cr:g} N m", file=out)
     print(f"step of theta_r: {args.step:g} rad at t = 1 s, {args.duration:g} s at 1 kHz, "
           f"noise {'on' if args.noise else 'off'}, quantization {'on' if args.quantize else 'off'}",
           file=out)

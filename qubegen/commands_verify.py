@@ -6,7 +6,7 @@ returns the exit code and raises :class:`QubegenError` on a user error.
 """
 import json
 
-from qubegen.commands import load_model, spec_from_args
+from qubegen.commands import file_flag, folder_flag, gain_flags, load_model, spec_from_args
 from qubegen.errors import QubegenError
 
 
@@ -16,7 +16,12 @@ def cmd_robustness(args):
     from qubegen.robust.robustness import format_robustness, robustness_report
     params, lin = load_model(args)
     spec = spec_from_args(args, params, lin)
-    report = robustness_report(params, lin.variant, spec)
+    if args.plot:
+        folder_flag(args.plot, "--plot", make=False)
+    try:
+        report = robustness_report(params, lin.variant, spec)
+    except QubegenError as exc:  # an unstable loop: say which gain the user gave
+        raise QubegenError(f"{gain_flags(args)}: {exc}") from None
     figures = ()
     if args.plot:
         from qubegen.robust.figures import plot_robustness
@@ -41,6 +46,8 @@ def cmd_montecarlo(args):
         raise QubegenError(f"--runs: expected an integer >= 1, got {args.runs}")
     if args.workers is not None and args.workers < 1:
         raise QubegenError(f"--workers: expected an integer >= 1, got {args.workers}")
+    if args.plot:
+        file_flag(args.plot, "--plot")
     result = monte_carlo(params, lin.variant, spec, runs=args.runs, spread=args.spread,
                          seed=args.seed, workers=args.workers, scheduler=args.scheduler,
                          start=args.start)
@@ -73,6 +80,8 @@ def cmd_tune(args):
     from qubegen.tune import front_figure, tune
     if args.robust < 0:
         raise QubegenError(f"--robust: expected an integer >= 0, got {args.robust}")
+    if args.plot:
+        file_flag(args.plot, "--plot")
     log = (lambda line: print(line, file=sys.stderr)) if args.json else print
     result = tune(args.params, args.variant, requirements=args.requirements, robust=args.robust,
                   seed=args.seed, method=args.method, log=log)

@@ -280,8 +280,8 @@ class _Pipeline:
         spec = r.specs[r.primary]
         closed = r.model.A - r.model.B @ np.array(spec.K)[None, :]
         if not (np.all(np.isfinite(closed)) and max(np.linalg.eigvals(closed).real) < 0):
-            raise QubegenError(f"the gain of {r.primary} does not stabilize the linear model: "
-                               "no controller is written")
+            raise QubegenError(f"the gain of {r.primary}, K = {list(spec.K)}, does not stabilize "
+                               "the linear model: no controller is written")
         r.c_files = tuple(self.folder.record(p) for p in render_controller(spec, r.out_dir / "c"))
         r.files.extend(r.c_files)
         return f"{len(r.c_files)} files in {r.out_dir / 'c'}"

@@ -24,9 +24,40 @@ def afile(tmp_path):
 @pytest.mark.parametrize("argv, words", [
     (["simulate", "--duration", "1.5", "--csv", "{tmp}"], "cannot write here"),
     (["all", "--out", "{afile}"], "--out: expected a folder"),
-    (["simulate", "--duration", "1e9"], "at most 3600 s"),
-    (["simulate", "--duration", "0.5"], "after the reference step at t = 1 s"),
-    (["simulate", "--step", "nan"], "step_size"),
+    (["simulate", "--duration", "1e9"], "argument --duration: expected a number in (0, 3600] s, "
+     "got '1e9'"),
+    (["simulate", "--duration", "0.5"], "--duration: expected a run of more than 1 s plus two "
+     "samples"),
+    (["simulate", "--duration", "-inf"], "argument --duration: expected a number in (0, 3600] s, "
+     "got '-inf'"),
+    (["simulate", "--duration", "0.0015"], "argument --duration: expected a whole number of 1 ms "
+     "samples in s, got '0.0015'"),
+    (["simulate", "--step", "nan"], "argument --step: expected a number in [-3.14159, 3.14159] "
+     "rad, got 'nan'"),
+    (["simulate", "--step", "1e-300"], "--step: expected |step| >= one encoder count"),
+    (["simulate", "--seed", "-1"], "argument --seed: expected an integer >= 0, got '-1'"),
+    (["simulate", "--arm-torque", "1e300"], "--arm-torque: expected a torque within +-0.075 N m "
+     "(the motor's stall torque at 15 V"),
+    (["simulate", "--coulomb-arm", "-1e-3"], "argument --coulomb-arm: expected a finite number "
+     ">= 0 N m, got '-1e-3'"),
+    (["simulate", "--push", "2,1e300"], "--push: expected T,DALPHA with T >= 0 s and |DALPHA| "
+     "<= 100 rad/s, got '2,1e300'"),
+    (["simulate", "--csv", ""], "argument --csv: expected a file name or '-', got ''"),
+    (["montecarlo", "--spread", "1"], "argument --spread: expected a number in [0, 1), got '1'"),
+    (["montecarlo", "--runs", "-5"], "argument --runs: expected an integer >= 1, got '-5'"),
+    (["montecarlo", "--plot", "{tmp}"], "--plot: expected a file name, got '{tmp}', which is a "
+     "folder"),
+    (["tune", "--plot", "{tmp}/nowhere/f.png"], "--plot: expected a file in an existing folder"),
+    (["experiment", "multisine", "--out", "{tmp}/m.csv", "--seed", "-1"],
+     "argument --seed: expected an integer >= 0, got '-1'"),
+    (["pil", "--closed-loop", "-inf"], "argument --closed-loop: expected a number in [0, 3600] s, "
+     "got '-inf'"),
+    (["all", "--out", ""], "argument --out: expected a folder, got ''"),
+    (["robustness", "--K", "0,43.6303,-2.1275,3.16027"], "--K 0.0,43.6303,-2.1275,3.16027: "
+     "loop: expected a stable closed loop"),
+    (["codegen", "--K", "1,43.6303,-2.1275,3.16027", "--out", "{tmp}/c"],
+     "--K 1.0,43.6303,-2.1275,3.16027: expected a stable closed loop A - BK"),
+    (["design", "--R", "0"], "--R 0 on "),
     (["model", "--params", ""], "--params"),
     (["model", "--params", "{tmp}"], "is a directory"),
     (["design", "--poles", "-1,-2,-3,-4"], "--poles"),
@@ -34,9 +65,9 @@ def afile(tmp_path):
     (["simulate", "--bogus"], "unrecognized arguments: --bogus"),
     (["codegen", "--swingup-v-max", "20", "--out", "{tmp}/c"],
      "--swingup-v-max: expected a voltage in [1, 15] V (at most V_max"),
-    (["simulate", "--start", "hanging", "--swingup-v-max", "nan"], "got nan"),
+    (["simulate", "--start", "hanging", "--swingup-v-max", "nan"], "got 'nan'"),
     (["montecarlo", "--runs", "2", "--swingup-v-max", "0"], "--swingup-v-max: expected"),
-    (["simulate", "--start", "hanging", "--swingup-v-max", "-inf"], "got -inf"),
+    (["simulate", "--start", "hanging", "--swingup-v-max", "-inf"], "got '-inf'"),
     (["codegen", "--swingup-v-max", "-5e-1", "--out", "{tmp}/c"], "got -0.5"),
     (["codegen", "--balance-only", "--swingup-v-max", "12", "--out", "{tmp}/c"],
      "--swingup-v-max: the balance-only controller has no swing-up"),
@@ -48,9 +79,9 @@ def afile(tmp_path):
     (["simulate", "--plot", "{afile}"], "--plot: expected a folder, got '{afile}'"),
     (["simulate", "--start", "hanging", "--plot", "{afile}"], "--plot: expected a folder"),
     (["simulate", "--start", "hanging", "--end-stops", "-5"],
-     "--end-stops: expected an angle > 0 in degrees, got -5.0"),
+     "argument --end-stops: expected a number in (0, 180] deg, got '-5'"),
     (["simulate", "--start", "hanging", "--block-arm", "-1"],
-     "--block-arm: expected a time in s >= 0, got -1.0"),
+     "argument --block-arm: expected a finite number >= 0 s, got '-1'"),
     # a fault at or after the run's last sample would silently never act
     (["simulate", "--start", "hanging", "--encoder-loss", "20"], "--encoder-loss: expected a "
      "time up to the run's last sample at 9.999 s (--duration 10), got 20.0"),

@@ -177,7 +177,8 @@ def test_R_1e300_on_the_command_line_is_one_clean_line():
     result = cli("--R", "1e300")
     assert result.returncode == 2 and result.stdout == ""
     assert result.stderr.count("\n") == 1 and "CasADi" not in result.stderr
-    assert result.stderr.startswith("qubegen: error: Q/R: expected")
+    assert result.stderr.startswith("qubegen: error: --R 1e+300 on ")  # the flag as given
+    assert ": Q/R: expected" in result.stderr
     assert "success" not in result.stderr
 
 
@@ -203,10 +204,15 @@ def test_poles_reached_only_approximately_carry_their_error_and_a_note():
     assert exact.pole_error < 1e-12 and exact.note is None
 
 
-def test_where_ackermann_misses_the_poles_place_poles_gain_is_used_and_said():
-    # the single-input placing gain is unique; KNV computes it better conditioned
-    # here (Ackermann's poles off by 24 %, KNV's by 0.09 %, both as computed)
-    requested = (-2632.0, -36919.0, -88.0, -13696.0)
+def test_where_ackermann_misses_the_poles_place_poles_gain_is_used_and_said(monkeypatch):
+    # the single-input placing gain is unique; where Ackermann's formula misses it, KNV's
+    # computation of it is used. Which poles make Ackermann miss depends on the CPU's
+    # LAPACK rounding (-2632, -36919, -88, -13696: 24 % off on one machine, 1.2 % on
+    # another, 0.26 % in 50 digits), so the miss is injected: Ackermann's gain 5 % off
+    import qubegen.design.gain as gain
+    exact = gain.acker
+    monkeypatch.setattr(gain, "acker", lambda A, b, poles: 1.05 * exact(A, b, poles))
+    requested = (-20.0, -30.0, -40.0, -50.0)
     d = design(A, B, "acker", poles=requested)
     assert "Ackermann's formula missed" in d.note and "place_poles" in d.note
     assert d.pole_error <= POLE_FAIL_RTOL

@@ -59,11 +59,20 @@ def _with(rows, k, column, value):
     (12, 1, "1.2.3", r"row 14, column 'V_m': '1.2.3' is not a number"),
     (20, 0, 0.005, r"row 22, column 't': 0.005 s does not increase \(after 0.019 s\)"),
     (20, 0, 0.019, r"row 22, column 't': 0.019 s does not increase"),
+    # a corrupt cell: 1e300 rad one sample after 0.007 rad (half a turn per sample is 3,142 rad/s)
+    (7, 2, 1e300, r"row 9, column 'theta': 1e\+300 rad, 1e\+300 rad from the sample before "
+                  r"\(more than half a turn in one sample"),
+    (30, 3, 0.058 + 3.2, r"row 32, column 'alpha': 3.258 rad, 3.2 rad from the sample before"),
 ])
 def test_a_bad_cell_names_file_row_column_value(tmp_path, k, column, value, message):
     path = _write(tmp_path / "bad.csv", "t,V_m,theta,alpha", _with(_good_rows(), k, column, value))
     with pytest.raises(LogError, match=rf"^{path}: {message}"):
         read_log(path)
+
+
+def test_a_half_turn_in_one_sample_is_still_an_encoder_reading(tmp_path):
+    rows = _with(_good_rows(), 30, 3, 0.058 + 3.1)  # 3.1 rad from the sample before: < pi
+    assert read_log(_write(tmp_path / "fast.csv", "t,V_m,theta,alpha", rows)).alpha[30] == 3.158
 
 
 def test_a_gap_in_time_is_refused(tmp_path):

@@ -9,6 +9,7 @@ Section 5.1, and one sample of delay between the logged and the applied
 voltage. The fit uses RK4 at the log's 1 ms and does not know the delay.
 """
 import math
+import warnings
 import csv
 import json
 import subprocess
@@ -167,3 +168,19 @@ def test_a_balancing_held_out_log_is_not_scored(tmp_path):
     assert any("balancing run" in note and "not scored" in note for note in result.notes)
     assert "NRMSE on the held-out samples" not in result.to_text()
     assert not (tmp_path / "v.png").exists()
+
+
+def test_a_held_out_part_too_short_to_score_is_not_scored(tmp_path):
+    """A 0.4 s log's last fifth, 0.08 s, is shorter than the 0.3 s window its initial state is
+    fitted on: before, its NRMSE was printed as inf beside numpy's "Mean of empty slice"."""
+    spec = spec_from_design(design(linear_model(PRIOR).A, linear_model(PRIOR).B, "lqr"), PRIOR,
+                            "quanser")
+    run = simulate(plant_for(PRIOR, "quanser"), ReferenceController(spec),
+                   SimOptions(duration=0.4, x0=(0.0, 0.3, 0.0, 0.0), step_size=0.0))
+    run.to_csv(tmp_path / "short.csv")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # no empty slice is averaged
+        result = identify([tmp_path / "short.csv"], PRIOR, tmp_path / "short.toml", holdout=0.2)
+    assert result.validation is None
+    assert any("no longer than the 0.3 s its initial state is fitted on" in note
+               for note in result.notes)

@@ -16,7 +16,7 @@ PACKAGE = Path(qubegen.__file__).parent
 BASE = ("errors", "fileio", "png")
 #: Modules above every subpackage.
 TOP = ("pipeline", "commands", "commands_codegen", "commands_simulate", "commands_verify",
-       "commands_identify", "cli", "__main__", "__init__")
+       "commands_identify", "cli", "cli_values", "__main__", "__init__")
 MAX_LINES = 400
 
 

@@ -177,8 +177,8 @@ def test_flags_round_trip():
     (["design", "--Q", "1,2,3,4,5"], "--Q: expected 4 entries, got 5"),
     (["design", "--method", "lqi", "--Q", "15,4,0.5,0.2,-1"],
      "Q: expected a positive semidefinite matrix, got eigenvalue -1"),
-    (["simulate", "--arm-torque", "nan"], "--arm-torque: expected a finite torque"),
-    (["simulate", "--coulomb-arm", "-0.1"], "--coulomb-arm: expected a finite torque >= 0"),
+    (["simulate", "--arm-torque", "nan"], "--arm-torque: expected a finite number in N m, got 'nan'"),
+    (["simulate", "--coulomb-arm", "-0.1"], "--coulomb-arm: expected a finite number >= 0 N m"),
     (["simulate", "--arm-torque", "abc"], "--arm-torque"),
 ])
 def test_bad_flags_are_one_line_and_exit_2(argv, message, capsys):

@@ -233,7 +233,7 @@ def test_smallest_destabilising_change_of_K(case, norm):
 
 def test_an_unstable_loop_has_no_margins(case):
     spec = spec_from_design((0.0, 0.0, 0.0, 0.0), case["params"], VARIANT)
-    with pytest.raises(QubegenError, match="unstable"):
+    with pytest.raises(QubegenError, match="expected a stable closed loop"):
         loop_margins(loop_for(case["params"], VARIANT, spec))
     with pytest.raises(QubegenError, match="input_delay"):
         loop_for(case["params"], VARIANT, case["spec"], input_delay=-1)
@@ -262,3 +262,14 @@ def test_figures_have_deterministic_bytes(tmp_path):
     first = [p.read_bytes() for p in plot_robustness(loop, margins, tmp_path / "a", title="t")]
     second = [p.read_bytes() for p in plot_robustness(loop, margins, tmp_path / "b", title="t")]
     assert first == second and all(b.startswith(b"\x89PNG") for b in first)
+
+
+def test_a_sign_change_only_in_the_rounding_of_the_grid_is_not_refined():
+    # the grid's vectorised values may round to the other side of zero than the pointwise
+    # function (K = (1e-300, ...) once sent brentq a bracket without a sign change)
+    from qubegen.robust.margins import _sign_change_roots
+    fun = lambda theta: 1e-17 + theta * (0.75 - theta)  # 1e-17 at 0, a root near 0.75
+    grid = np.array([0.0, 0.25, 1.0])
+    rounded = np.array([-1e-17, fun(0.25), fun(1.0)])  # the grid's value at 0 rounded below 0
+    roots = _sign_change_roots(fun, grid, rounded)
+    assert roots == [0.0, pytest.approx(0.75, abs=1e-15)]

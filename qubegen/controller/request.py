@@ -131,16 +131,23 @@ def design_request(request, params, lin):
     """
     if request.K is not None:
         return None, spec_from_design(request.K, params, lin.variant)
-    if request.method == "acker":
-        d = design(lin.A, lin.B, "acker",
-                   poles=PAPER_POLES if request.poles is None else request.poles)
-    else:
-        Q = PAPER_Q_DIAGONAL if request.Q is None else request.Q
-        if request.method == "lqi" and len(Q) == 4:
-            Q = tuple(Q) + (LQI_Q_INTEGRAL,)
-        R = PAPER_R if request.R is None else request.R
-        d = design(lin.A, lin.B, request.method, Q=Q, R=R, Ts=1e-3)
+    try:
+        d = _design_of(request, lin)
+    except DesignError as exc:  # the design's own message names its matrix (Q, R, poles)
+        asked = request.flags() or "the paper's LQR design"
+        raise DesignError(f"{asked} on {params.source}: {exc}") from None
     return d, spec_from_design(d, params, lin.variant)
+
+
+def _design_of(request, lin):
+    if request.method == "acker":
+        return design(lin.A, lin.B, "acker",
+                      poles=PAPER_POLES if request.poles is None else request.poles)
+    Q = PAPER_Q_DIAGONAL if request.Q is None else request.Q
+    if request.method == "lqi" and len(Q) == 4:
+        Q = tuple(Q) + (LQI_Q_INTEGRAL,)
+    R = PAPER_R if request.R is None else request.R
+    return design(lin.A, lin.B, request.method, Q=Q, R=R, Ts=1e-3)
 
 
 def with_swingup_cap(spec, params, cap):

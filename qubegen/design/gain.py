@@ -127,7 +127,7 @@ def parse_vector(text, name="Q"):
         If ``text`` is empty or an item is not a finite number.
     """
     if not isinstance(text, str) or not text.strip():
-        raise DesignError(f"{name}: expected comma-separated numbers like '15,4,0.5,0.2', got {text!r}")
+        raise DesignError(f"{name}: expected comma-separated numbers, got {text!r}")
     values = []
     for item in text.split(","):
         try:

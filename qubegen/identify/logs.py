@@ -20,7 +20,9 @@ said so). A log is refused with one line naming the file, the row (1 is the
 header), the column and the value for: a missing or doubled column, a cell
 that is not a number or is empty (a gap), NaN or infinity, a time that
 does not increase, a step of the time grid that is not the sample time (a
-missing sample is a gap), and a sample time other than the expected one.
+missing sample is a gap), a sample time other than the expected one, and
+an angle that jumps by more than half a turn in one sample (:data:`MAX_STEP`:
+no pendulum turns at 3,000 rad/s, a corrupt cell or a missed unwrap does).
 Voltages at the rail (``|V_m| >= V_rail``) are counted and reported; beyond
 it (a command the amplifier cannot have applied) they are clipped to the
 rail, and the log's notes say how many.
@@ -35,6 +37,8 @@ import numpy as np
 from qubegen.errors import QubegenError
 from qubegen.fileio import write_text
 
+#: Largest change of an angle between two samples, rad: half a turn in one period.
+MAX_STEP = math.pi
 #: Column -> the spellings accepted for it, in the order tried.
 COLUMNS = {"t": ("t", "t_s"), "V_m": ("V_m", "V_m_V"), "theta": ("theta", "theta_rad"),
            "alpha": ("alpha", "alpha_rad")}
@@ -191,6 +195,8 @@ def read_log(path, Ts=SAMPLE_TIME, V_rail=V_RAIL):
             data[n, j] = _number(path, n + 2, names[key], row[where[key]])
     t, V, theta, alpha = data.T
     _check_time(path, names["t"], t, Ts)
+    for key, angle in (("theta", theta), ("alpha", alpha)):
+        _check_steps(path, names[key], angle)
     V, saturated, clipped = _rail(V, V_rail)
     if clipped:
         notes.append(f"{clipped} voltages beyond +-{V_rail:g} V clipped to the rail")
@@ -216,6 +222,16 @@ def _check_time(path, name, t, Ts):
         raise LogError(f"{path}: row {k + 2}, column {name!r}: {float(t[k])!r} s is "
                        f"{step[k - 1] / Ts:.4g} samples after {float(t[k - 1])!r} s ({kind}; "
                        f"expected one sample of {Ts:g} s)")
+
+
+def _check_steps(path, name, angle):
+    """Refuse an angle that jumps by more than :data:`MAX_STEP` in one sample."""
+    jumps = np.flatnonzero(np.abs(np.diff(angle)) > MAX_STEP)
+    if jumps.size:
+        k = int(jumps[0]) + 1
+        raise LogError(f"{path}: row {k + 2}, column {name!r}: {float(angle[k])!r} rad, "
+                       f"{float(angle[k] - angle[k - 1]):.4g} rad from the sample before "
+                       f"(more than half a turn in one sample: not an encoder reading)")
 
 
 def _rail(V, V_rail):

@@ -46,6 +46,8 @@ MEASURED = ("mr", "Lr", "mp", "Lp", "g")
 X0_WINDOW = 0.3
 #: Bartlett window of the standard errors (s).
 LAG_TIME = 0.2
+#: Seconds of a held-out segment scored beyond its initial state's window, at least.
+MIN_SCORED = 0.1
 #: A held-out log whose pendulum is above the horizontal for more than this
 #: fraction of its samples is a balancing (closed-loop) run: the open-loop
 #: model is unstable about upright, so its free-run prediction diverges
@@ -123,7 +125,11 @@ def _scored(held):
     kept, notes = [], []
     for log in held:
         share = upright_share(log)
-        if share > UPRIGHT_SHARE:
+        if log.duration <= X0_WINDOW + MIN_SCORED:
+            notes.append(f"held out {log.path}: {log.duration:.3g} s, no longer than the "
+                         f"{X0_WINDOW:g} s its initial state is fitted on plus {MIN_SCORED:g} s "
+                         "to score: not scored (log longer runs, or pass a validation log)")
+        elif share > UPRIGHT_SHARE:
             notes.append(f"held out {log.path}: the pendulum is above the horizontal for "
                          f"{100 * share:.0f} % of it (a balancing run): the open-loop model is "
                          "unstable there, so a free-run prediction diverges whatever the "

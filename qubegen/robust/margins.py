@@ -43,7 +43,7 @@ import numpy as np
 import scipy.optimize
 
 from qubegen.errors import QubegenError
-from qubegen.robust.loop import SampledLoop, is_stable
+from qubegen.robust.loop import SampledLoop, is_stable, spectral_radius
 
 #: Points of the frequency grid (half logarithmic from 1e-6 pi, half linear).
 GRID_POINTS = 4000
@@ -52,6 +52,10 @@ PEAKS_REFINED = 8
 #: A gain factor this close to 0 is 0: at theta = 0, ``1 - 1 / T`` with ``T = 1``
 #: up to rounding (without feedback the arm's pole sits on the circle).
 ZERO_SCALE = 1e-9
+#: A closed-loop pole this close to the unit circle is marginal, not stable: rounding
+#: puts the arm's pole of ``K = (0, ...)`` 7e-15 inside it, and it would decay over
+#: 1e6 s at 1 kHz.
+MARGINAL = 1e-9
 #: Longest delay margin, in samples, the exact delay margin is searched for.
 MAX_DELAY_SCAN = 2000
 
@@ -161,10 +165,15 @@ def _sign_change_roots(fun, grid, values):
     roots = []
     for i in np.nonzero(values[:-1] * values[1:] <= 0.0)[0]:
         lo, hi = grid[i], grid[i + 1]
+        f_lo, f_hi = fun(lo), fun(hi)  # pointwise: may round apart from the vectorised values
         if values[i] == 0.0:
             roots.append(float(lo))
-        elif values[i + 1] != 0.0:
+        elif values[i + 1] == 0.0:
+            continue  # the next interval's root
+        elif f_lo * f_hi < 0.0:
             roots.append(float(scipy.optimize.brentq(fun, lo, hi, xtol=1e-16, rtol=1e-15)))
+        else:  # a sign change within rounding: the root is the end nearer zero
+            roots.append(float(lo if abs(f_lo) <= abs(f_hi) else hi))
     return sorted(set(roots))
 
 
@@ -208,9 +217,11 @@ def require_stable(loop):
     """Raise :class:`QubegenError` unless ``loop`` is a SampledLoop whose closed loop is stable."""
     if not isinstance(loop, SampledLoop):
         raise QubegenError(f"loop: expected a SampledLoop, got {type(loop).__name__}")
-    if not is_stable(loop.closed_loop()):
-        raise QubegenError("loop: the nominal closed loop is unstable; margins measure the "
-                           "distance of a stable loop to instability")
+    radius = spectral_radius(loop.closed_loop())
+    if not radius < 1.0 - MARGINAL:
+        raise QubegenError(f"loop: expected a stable closed loop (spectral radius below 1 - "
+                           f"{MARGINAL:g}; margins measure a stable loop's distance to "
+                           f"instability), got {radius!r}")
 
 
 def gain_margins(loop, grid=None):

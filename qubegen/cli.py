@@ -256,11 +256,28 @@ def _add_design(p):
                    help="poles for acker, e.g. -5,-8.8+5j,-8.8-5j,-10 (the default, eq (28))")
 
 
+def value_flags(parser):
+    """The option strings, in every sub-command, that take a value (argparse's ``nargs`` not 0).
+
+    argparse lists a parser's actions only in its private ``_actions``.
+    """
+    flags = set()
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                flags |= value_flags(sub)
+        elif action.option_strings and action.nargs != 0:
+            flags.update(action.option_strings)
+    return frozenset(flags)
+
+
 def main(argv=None):
     """Run the CLI; returns the exit code (see the module docstring)."""
     try:
-        argv = join_negative_values(sys.argv[1:] if argv is None else list(argv))
-        args = build_parser().parse_args(argv)
+        parser = build_parser()
+        argv = join_negative_values(sys.argv[1:] if argv is None else list(argv),
+                                    value_flags(parser))
+        args = parser.parse_args(argv)
         return args.handler(args)
     except QubegenError as exc:
         print(f"qubegen: error: {exc}", file=sys.stderr)

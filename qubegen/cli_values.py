@@ -67,18 +67,21 @@ def name(kind):
     return parse
 
 
-def join_negative_values(argv):
-    """``argv`` with ``--flag -value`` written ``--flag=-value`` where ``-value`` is a number.
+def join_negative_values(argv, value_flags):
+    """``argv`` with ``--flag -value`` written ``--flag=-value`` where ``--flag`` is one of
+    ``value_flags`` (the options that take a value) and ``-value`` is a number.
 
     A number is anything ``float`` or ``complex`` reads in the first of its
     comma-separated items (``-inf``, ``-1e300``, ``-5,-8.8+5j``): no option
-    of qubegen looks like one.
+    of qubegen looks like one. A switch (``--linear -1``) and everything after
+    ``--`` are left as they are.
     """
     out = []
-    for arg in argv:
+    for i, arg in enumerate(argv):
+        if arg == "--":
+            return out + list(argv[i:])
         flag = out[-1] if out else ""
-        if flag.startswith("--") and "=" not in flag and arg.startswith("-") \
-                and _is_number(arg.split(",")[0]):
+        if flag in value_flags and arg.startswith("-") and _is_number(arg.split(",")[0]):
             out[-1] = f"{flag}={arg}"
         else:
             out.append(arg)

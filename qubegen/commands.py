@@ -182,16 +182,20 @@ def folder_flag(path, flag, make=True):
 
 
 def file_flag(path, flag):
-    """``path`` if a ``flag`` can write a file there (its folder exists, it is not a folder),
-    else one line naming the flag: checked before the work, not after ten seconds of it."""
+    """``path`` if a ``flag`` can write a file there, else one line naming the flag: checked
+    before the work, not after ten seconds of it.
+
+    A path that is a folder is refused, and one below a file (``afile/x.png``);
+    missing folders are left to :mod:`qubegen.fileio`, which makes them.
+    """
     from pathlib import Path
     target = Path(path)
     if target.is_dir():
         raise QubegenError(f"{flag}: expected a file name, got {path!r}, which is a folder")
-    folder = target.parent
-    if not folder.is_dir():
-        raise QubegenError(f"{flag}: expected a file in an existing folder, got {path!r} "
-                           f"(no folder {str(folder)!r})")
+    ancestor = next(p for p in target.absolute().parents if p.exists())
+    if not ancestor.is_dir():
+        raise QubegenError(f"{flag}: expected a file name, got {path!r}, below {str(ancestor)!r}, "
+                           f"which is not a folder")
     return path
 
 

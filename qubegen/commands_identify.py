@@ -7,7 +7,6 @@ writes a parameter file that every command takes with ``--params``.
 import json
 
 from qubegen.commands import file_flag
-from qubegen.errors import QubegenError
 
 
 def cmd_experiment(args):
@@ -26,8 +25,6 @@ def cmd_experiment(args):
 def cmd_identify(args):
     """``qubegen identify LOG... --params PRIOR --out FILE.toml``; exit 1 if the fit did not converge."""
     from qubegen.identify.run import identify
-    if not args.logs:
-        raise QubegenError("LOG: expected at least one logged run (CSV)")
     for path, flag in ((args.out, "--out"), (args.plot, "--plot")):
         if path is not None:  # before the fit writes anything
             file_flag(path, flag)

@@ -42,11 +42,7 @@ def cmd_montecarlo(args):
     from qubegen.robust.montecarlo_hanging import format_monte_carlo_hanging
     params, lin = load_model(args)
     spec = spec_from_args(args, params, lin)
-    if args.runs < 1:
-        raise QubegenError(f"--runs: expected an integer >= 1, got {args.runs}")
-    if args.workers is not None and args.workers < 1:
-        raise QubegenError(f"--workers: expected an integer >= 1, got {args.workers}")
-    if args.plot:
+    if args.plot:  # --runs, --workers: their ranges are the parser's (qubegen.cli_values)
         file_flag(args.plot, "--plot")
     result = monte_carlo(params, lin.variant, spec, runs=args.runs, spread=args.spread,
                          seed=args.seed, workers=args.workers, scheduler=args.scheduler,
@@ -78,8 +74,6 @@ def cmd_tune(args):
     targets were not met."""
     import sys
     from qubegen.tune import front_figure, tune
-    if args.robust < 0:
-        raise QubegenError(f"--robust: expected an integer >= 0, got {args.robust}")
     if args.plot:
         file_flag(args.plot, "--plot")
     log = (lambda line: print(line, file=sys.stderr)) if args.json else print

@@ -47,7 +47,8 @@ def afile(tmp_path):
     (["montecarlo", "--runs", "-5"], "argument --runs: expected an integer >= 1, got '-5'"),
     (["montecarlo", "--plot", "{tmp}"], "--plot: expected a file name, got '{tmp}', which is a "
      "folder"),
-    (["tune", "--plot", "{tmp}/nowhere/f.png"], "--plot: expected a file in an existing folder"),
+    (["tune", "--plot", "{afile}/f.png"], "--plot: expected a file name, got '{afile}/f.png', "
+     "below '{afile}', which is not a folder"),
     (["experiment", "multisine", "--out", "{tmp}/m.csv", "--seed", "-1"],
      "argument --seed: expected an integer >= 0, got '-1'"),
     (["pil", "--closed-loop", "-inf"], "argument --closed-loop: expected a number in [0, 3600] s, "
@@ -58,6 +59,7 @@ def afile(tmp_path):
     (["codegen", "--K", "1,43.6303,-2.1275,3.16027", "--out", "{tmp}/c"],
      "--K 1.0,43.6303,-2.1275,3.16027: expected a stable closed loop A - BK"),
     (["design", "--R", "0"], "--R 0 on "),
+    (["simulate", "--K", "1,2,3"], "--K: expected 4 gains k1,k2,k3,k4 (V/rad, V s/rad), got 3"),
     (["model", "--params", ""], "--params"),
     (["model", "--params", "{tmp}"], "is a directory"),
     (["design", "--poles", "-1,-2,-3,-4"], "--poles"),
@@ -108,6 +110,9 @@ def test_one_line_exit_2(argv, words, tmp_path, afile, capsys):
 def test_csv_into_a_new_folder_is_created(tmp_path, capsys):
     assert main(["simulate", "--csv", str(tmp_path / "new" / "t.csv")]) == 0
     assert (tmp_path / "new" / "t.csv").exists()
+    # so is an experiment's (its early check leaves making the folder to qubegen.fileio)
+    assert main(["experiment", "free-swing", "--out", str(tmp_path / "new2" / "e.csv")]) == 0
+    assert (tmp_path / "new2" / "e.csv").exists()
 
 
 def test_parameters_that_make_the_model_singular_are_one_line(tmp_path, capsys):

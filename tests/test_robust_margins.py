@@ -266,7 +266,9 @@ def test_figures_have_deterministic_bytes(tmp_path):
 
 def test_a_sign_change_only_in_the_rounding_of_the_grid_is_not_refined():
     # the grid's vectorised values may round to the other side of zero than the pointwise
-    # function (K = (1e-300, ...) once sent brentq a bracket without a sign change)
+    # function (K = (1e-300, ...) once sent brentq a bracket without a sign change): such a
+    # crossing is kept at the end nearer zero (1e-17 from a root, within rounding), and
+    # the real root beside it is still refined
     from qubegen.robust.margins import _sign_change_roots
     fun = lambda theta: 1e-17 + theta * (0.75 - theta)  # 1e-17 at 0, a root near 0.75
     grid = np.array([0.0, 0.25, 1.0])

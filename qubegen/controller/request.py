@@ -61,6 +61,9 @@ class DesignRequest:
             raise DesignError("--Q/--R: weights are for --method lqr, dlqr or lqi, not acker")
         if self.method != "acker" and self.poles is not None:
             raise DesignError(f"--poles: poles are for --method acker, not {self.method}")
+        if self.K is not None and len(self.K) != 4:
+            raise DesignError(f"--K: expected 4 gains k1,k2,k3,k4 (V/rad, V s/rad), got "
+                              f"{len(self.K)}")
         sizes = (4, 5) if self.method == "lqi" else (4,)
         if self.Q is not None and len(self.Q) not in sizes:
             expected = ("4 entries (theta, alpha, theta_dot, alpha_dot), or 5 with the weight "

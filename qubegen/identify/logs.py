@@ -231,7 +231,8 @@ def _check_steps(path, name, angle):
         k = int(jumps[0]) + 1
         raise LogError(f"{path}: row {k + 2}, column {name!r}: {float(angle[k])!r} rad, "
                        f"{float(angle[k] - angle[k - 1]):.4g} rad from the sample before "
-                       f"(more than half a turn in one sample: not an encoder reading)")
+                       f"(more than half a turn in one sample: a corrupt cell, or an angle "
+                       f"wrapped to one turn; log it as the encoder counts, unwrapped)")
 
 
 def _rail(V, V_rail):

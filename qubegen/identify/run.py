@@ -128,7 +128,7 @@ def _scored(held):
         if log.duration <= X0_WINDOW + MIN_SCORED:
             notes.append(f"held out {log.path}: {log.duration:.3g} s, no longer than the "
                          f"{X0_WINDOW:g} s its initial state is fitted on plus {MIN_SCORED:g} s "
-                         "to score: not scored (log longer runs, or pass a validation log)")
+                         "to score: not scored (log a longer run)")
         elif share > UPRIGHT_SHARE:
             notes.append(f"held out {log.path}: the pendulum is above the horizontal for "
                          f"{100 * share:.0f} % of it (a balancing run): the open-loop model is "

@@ -53,8 +53,8 @@ PEAKS_REFINED = 8
 #: up to rounding (without feedback the arm's pole sits on the circle).
 ZERO_SCALE = 1e-9
 #: A closed-loop pole this close to the unit circle is marginal, not stable: rounding
-#: puts the arm's pole of ``K = (0, ...)`` 7e-15 inside it, and it would decay over
-#: 1e6 s at 1 kHz.
+#: puts the arm's pole of ``K = (0, ...)`` (no feedback of the arm angle) 7e-15 inside
+#: it, and a pole at the threshold would decay over 1e6 s at 1 kHz.
 MARGINAL = 1e-9
 #: Longest delay margin, in samples, the exact delay margin is searched for.
 MAX_DELAY_SCAN = 2000

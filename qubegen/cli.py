@@ -11,7 +11,7 @@ import math
 import os
 import sys
 
-from qubegen.cli_values import duration, integer, join_negative_values, name, real
+from qubegen.cli_values import duration, integer, join_negative_values, name, real, seconds
 from qubegen.commands import cmd_all, cmd_analyze, cmd_design, cmd_model, cmd_paper
 from qubegen.commands_codegen import cmd_codegen
 from qubegen.commands_simulate import cmd_simulate
@@ -188,7 +188,7 @@ def _pil_flags(p):
                    help="emulated microcontroller (default: all)")
     p.add_argument("--build", default="all", choices=("float", "double", "all"),
                    help="qube_real_t (default: every build the target has)")
-    p.add_argument("--closed-loop", type=real(0.0, 3600.0, unit="s"), default=10.0, metavar="S",
+    p.add_argument("--closed-loop", type=seconds(zero=True), default=10.0, metavar="S",
                    help="closed-loop seconds on the emulator (default 10; 0: none)")
     p.add_argument("--install", action="store_true",
                    help="install missing cross tools with apt-get (root only)")

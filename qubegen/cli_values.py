@@ -45,11 +45,20 @@ def integer(low=0, high=None):
     return parse
 
 
+def seconds(zero=False):
+    """An argparse type: a run time in s, ``> 0`` (``>= 0`` with ``zero``), at most
+    :data:`qubegen.sim.simulate.MAX_DURATION`."""
+    def parse(text):
+        from qubegen.sim.simulate import MAX_DURATION  # 0.1 s of imports: only if given
+        return real(0.0, MAX_DURATION, above=not zero, unit="s")(text)
+    return parse
+
+
 def duration(text):
     """An argparse type: a simulated time in s, ``> 0``, a whole number of the simulator's
     samples (``SimOptions.Ts``, 1 ms), at most :data:`qubegen.sim.simulate.MAX_DURATION`."""
-    from qubegen.sim.simulate import MAX_DURATION, SimOptions  # 0.1 s of imports: only if given
-    value = real(0.0, MAX_DURATION, above=True, unit="s")(text)
+    from qubegen.sim.simulate import SimOptions
+    value = seconds()(text)
     ts = SimOptions.Ts
     samples = round(value / ts)
     if samples < 1 or abs(samples * ts - value) > 1e-9 * value:

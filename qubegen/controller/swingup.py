@@ -116,14 +116,14 @@ braking limit); a pendulum heavy for its motor therefore gets its own
 ratios (:data:`qubegen.controller.law_ratios.HEAVY_RATIOS`, a larger and
 later-braked arm swing): 91.4-94.0 % on seeds 0 to 3.
 Below the 10 V cap the lead stays the 10 V one (C batch, seeds 0 and 1,
-success with the lead scaled as ``1 / V_max`` -> kept): the QUBE-Servo 3
-set +-10 % (200 runs) at 6 V 0 -> 95.0, 92.5 %, 7 V 0 -> 98.5, 98.5 %,
-8 V 6.5, 7.5 -> 99.5, 99.5 %, 9 V 99.0, 96.0 -> 100, 99.5 %; the QUBE-Servo
-2's range (400 runs) at 6 V 0.2 -> 36.0, 35.0 %, 8 V 62.3, 61.5 -> 75.0,
-75.5 %, 9 V (seed 1) 88.5 -> 89.0 %. Above it the scaled lead is kept: the 10 V lead at 12 and 14 V
-lifts the QUBE-Servo 2's range (99.5 -> 100, 97.5 -> 99.0 %) but slows the
-QUBE-Servo 3's catch (median 0.88 -> 1.94 s at 12 V) and costs the 24 cm
-pendulum 3 % at 14 V.
+success with the lead scaled as ``1 / V_max`` -> kept): the QUBE-Servo 3 set
++-10 % (200 runs) at 6 V 0 -> 95.0, 92.5 %, 7 V 0 -> 98.5, 98.5 %, 8 V 6.5,
+7.5 -> 99.5, 99.5 %, 9 V 99.0, 96.0 -> 100, 99.5 %; the QUBE-Servo 2's range
+(400 runs) at 6 V 0.2 -> 36.0, 35.0 %, 8 V 62.3, 61.5 -> 75.0, 75.5 %, 9 V
+(seed 1) 88.5 -> 89.0 %. Above it the scaled lead is kept: the 10 V lead at
+12 and 14 V lifts the QUBE-Servo 2's range (99.5 -> 100, 97.5 -> 99.0 %) but
+slows the QUBE-Servo 3's catch (median 0.88 -> 1.94 s at 12 V) and costs the
+24 cm pendulum 3 % at 14 V.
 
 Assumptions: the model of :mod:`qubegen.model.nonlinear` (``quanser``
 variant) with the nominal parameters in the servo; velocities from the

@@ -165,12 +165,13 @@ def _sign_change_roots(fun, grid, values):
     roots = []
     for i in np.nonzero(values[:-1] * values[1:] <= 0.0)[0]:
         lo, hi = grid[i], grid[i + 1]
-        f_lo, f_hi = fun(lo), fun(hi)  # pointwise: may round apart from the vectorised values
         if values[i] == 0.0:
             roots.append(float(lo))
-        elif values[i + 1] == 0.0:
+            continue
+        if values[i + 1] == 0.0:
             continue  # the next interval's root
-        elif f_lo * f_hi < 0.0:
+        f_lo, f_hi = fun(lo), fun(hi)  # pointwise: may round apart from the vectorised values
+        if f_lo * f_hi < 0.0:
             roots.append(float(scipy.optimize.brentq(fun, lo, hi, xtol=1e-16, rtol=1e-15)))
         else:  # a sign change within rounding: the root is the end nearer zero
             roots.append(float(lo if abs(f_lo) <= abs(f_hi) else hi))
